@@ -1,0 +1,100 @@
+cmake_minimum_required(VERSION 3.16)
+project(freewrist VERSION 0.1.0 LANGUAGES CXX
+  DESCRIPTION "Control software of a free-wrist comanipulator holding an endocavity ultrasound probe")
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)  # the static library also goes into the Python module
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+if(SKBUILD)
+  set(_freewrist_python_default ON)
+  set(_freewrist_tests_default OFF)
+else()
+  set(_freewrist_python_default OFF)
+  set(_freewrist_tests_default ${PROJECT_IS_TOP_LEVEL})
+endif()
+option(FREEWRIST_BUILD_PYTHON "Build the Python extension freewrist._core" ${_freewrist_python_default})
+option(FREEWRIST_BUILD_TESTS "Build the C++ tests (GoogleTest, through ctest)" ${_freewrist_tests_default})
+option(FREEWRIST_BUILD_BENCHMARKS "Build the C++ benchmarks in bench/" OFF)
+option(FREEWRIST_BUILD_RT "Build the real-time runner freewrist-rt" ON)
+option(FREEWRIST_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
+set(FREEWRIST_SANITIZE "" CACHE STRING "Sanitizers for a test build, e.g. address,undefined")
+
+include(GNUInstallDirs)
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(FreewristDependencies)
+
+# ---------------------------------------------------------------- the library
+add_library(freewrist STATIC)
+add_library(freewrist::freewrist ALIAS freewrist)
+target_include_directories(freewrist PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(freewrist PUBLIC Eigen3::Eigen freewrist::orocos_kdl)
+target_compile_features(freewrist PUBLIC cxx_std_17)
+
+add_library(freewrist_warnings INTERFACE)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(freewrist_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
+  if(FREEWRIST_WARNINGS_AS_ERRORS)
+    target_compile_options(freewrist_warnings INTERFACE -Werror)
+  endif()
+endif()
+target_link_libraries(freewrist PRIVATE $<BUILD_INTERFACE:freewrist_warnings>)
+
+if(FREEWRIST_SANITIZE)
+  string(REPLACE "," ";" _san_list "${FREEWRIST_SANITIZE}")
+  foreach(_san IN LISTS _san_list)
+    add_compile_options(-fsanitize=${_san})
+    add_link_options(-fsanitize=${_san})
+  endforeach()
+  add_compile_options(-fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fno-sanitize-recover=all)
+endif()
+
+# One folder per area; each lists its own sources (see DESIGN.md §6).
+foreach(area model kinematics hal control estimation sim rt)
+  add_subdirectory(src/${area})
+endforeach()
+
+# ---------------------------------------------------------------- install / export
+include(CMakePackageConfigHelpers)
+if(NOT SKBUILD)
+  install(TARGETS freewrist EXPORT freewristTargets
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+    INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY include/freewrist DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  set(_cfgdir ${CMAKE_INSTALL_LIBDIR}/cmake/freewrist)
+  install(EXPORT freewristTargets NAMESPACE freewrist:: DESTINATION ${_cfgdir})
+  configure_package_config_file(cmake/freewristConfig.cmake.in
+    ${CMAKE_CURRENT_BINARY_DIR}/freewristConfig.cmake INSTALL_DESTINATION ${_cfgdir})
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/freewristConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion)
+  install(FILES
+    ${CMAKE_CURRENT_BINARY_DIR}/freewristConfig.cmake
+    ${CMAKE_CURRENT_BINARY_DIR}/freewristConfigVersion.cmake
+    cmake/FreewristDependencies.cmake
+    DESTINATION ${_cfgdir})
+  install(FILES package.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/freewrist)
+endif()
+
+# ---------------------------------------------------------------- executables, bindings, tests
+if(FREEWRIST_BUILD_RT AND NOT SKBUILD)
+  add_subdirectory(apps)
+endif()
+if(FREEWRIST_BUILD_PYTHON)
+  add_subdirectory(bindings)
+endif()
+if(FREEWRIST_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()
+if(FREEWRIST_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

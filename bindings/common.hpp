@@ -1,0 +1,44 @@
+// Conversions shared by the binding files: numpy in, shapes checked (a wrong
+// shape is a ValueError naming the argument), numpy out.
+#pragma once
+
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <Eigen/Core>
+
+#include "freewrist/model/apollo_model.hpp"
+#include "freewrist/rt/sim_session.hpp"
+
+namespace freewrist {
+namespace bindings {
+
+namespace py = pybind11;
+
+using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+/// Any array-like of floats as a C-contiguous double array; TypeError otherwise.
+DoubleArray as_double_array(const py::handle& value, const char* name);
+/// Shape of a converted array as "(a, b)".
+std::string shape_string(const DoubleArray& array);
+
+Eigen::Vector3d as_vector3(const py::handle& value, const char* name);
+Vector6d as_vector6(const py::handle& value, const char* name);
+Eigen::Matrix3d as_matrix3(const py::handle& value, const char* name);
+/// (N, 3) array; a single (3,) vector is accepted as (1, 3) when allow_single.
+MatrixX3dRowMajor as_rows3(const py::handle& value, const char* name, bool allow_single = false);
+/// (N, cols) array.
+Eigen::MatrixXd as_rows(const py::handle& value, const char* name, Eigen::Index cols);
+
+/// Registration of each area, called from module.cpp.
+void bind_model(py::module_& m);
+void bind_kinematics(py::module_& m);
+void bind_hal(py::module_& m);
+void bind_control(py::module_& m);
+void bind_sim(py::module_& m);
+void bind_rt(py::module_& m);
+void bind_estimation(py::module_& m);
+
+}  // namespace bindings
+}  // namespace freewrist

@@ -1,0 +1,61 @@
+#include "common.hpp"
+
+#include "freewrist/rt/sim_session.hpp"
+
+namespace freewrist {
+namespace bindings {
+
+void bind_rt(py::module_& m) {
+  py::class_<Trajectory>(m, "Trajectory", R"doc(
+One row per tick of a batch run (read-only numpy views; base frame, SI units):
+t, mode, status, fault, q_active, qd_filtered, q_passive, O_W, O_T,
+O_W_setpoint, O_force_at_W, tau_requested, tau_command, and the simulator's
+ground truth O_W_true and O_external_force.)doc")
+      .def_readonly("t", &Trajectory::t_s)
+      .def_readonly("mode", &Trajectory::mode)
+      .def_readonly("status", &Trajectory::status)
+      .def_readonly("fault", &Trajectory::fault)
+      .def_readonly("q_active", &Trajectory::q_active)
+      .def_readonly("qd_filtered", &Trajectory::qd_filtered)
+      .def_readonly("q_passive", &Trajectory::q_passive)
+      .def_readonly("O_W", &Trajectory::O_W)
+      .def_readonly("O_T", &Trajectory::O_T)
+      .def_readonly("O_W_setpoint", &Trajectory::O_W_setpoint)
+      .def_readonly("O_force_at_W", &Trajectory::O_force_at_W)
+      .def_readonly("tau_requested", &Trajectory::tau_requested)
+      .def_readonly("tau_command", &Trajectory::tau_command)
+      .def_readonly("O_W_true", &Trajectory::O_W_true)
+      .def_readonly("O_external_force", &Trajectory::O_external_force)
+      .def("__len__", &Trajectory::size);
+
+  py::class_<SimSession>(m, "SimSession", R"doc(
+A SimBackend and the Supervisor that drives it, run N ticks at a time in C++.
+
+SimSession(backend_config=SimBackendConfig(), controller_model=ApolloModel(),
+controller_config=ControllerConfig(), environment=None (free space)).)doc")
+      .def(py::init<const SimBackendConfig&, const ApolloModel&, const ControllerConfig&,
+                    std::shared_ptr<WristEnvironment>>(),
+           py::arg("backend_config") = SimBackendConfig(), py::arg("controller_model") = ApolloModel(),
+           py::arg("controller_config") = ControllerConfig(), py::arg("environment") = nullptr)
+      .def_property_readonly("backend", &SimSession::backend, py::return_value_policy::reference_internal)
+      .def_property_readonly("supervisor", &SimSession::supervisor, py::return_value_policy::reference_internal)
+      .def_property_readonly("time", &SimSession::time_s)
+      .def_property_readonly("period", &SimSession::period_s)
+      .def("enable", &SimSession::enable, "Enable the supervisor now (it enters LOCKED at the current W).")
+      .def(
+          "run",
+          [](SimSession& s, long long n_ticks, const py::object& external_force) {
+            if (n_ticks < 0) throw py::value_error("n_ticks: must be >= 0");
+            if (external_force.is_none()) return s.run(n_ticks);
+            const MatrixX3dRowMajor force = as_rows3(external_force, "external_force", true);
+            return s.run(n_ticks, force);
+          },
+          py::arg("n_ticks"), py::arg("external_force") = py::none(),
+          R"doc(Run n_ticks ticks (backend + supervisor) in C++ and return a Trajectory.
+
+external_force (base frame, N, on the robot at W): None keeps the current one,
+(3,) is constant over the run, (n_ticks, 3) gives one row per tick.)doc");
+}
+
+}  // namespace bindings
+}  // namespace freewrist

@@ -1,0 +1,94 @@
+#include "common.hpp"
+
+#include <memory>
+
+#include "freewrist/sim/environment.hpp"
+#include "freewrist/sim/sim_backend.hpp"
+
+namespace freewrist {
+namespace bindings {
+
+void bind_sim(py::module_& m) {
+  py::enum_<EnvironmentStatus>(m, "EnvironmentStatus", "Outcome of an environment (tissue) evaluation.")
+      .value("OK", EnvironmentStatus::kOk)
+      .value("NOT_CONVERGED", EnvironmentStatus::kNotConverged)
+      .value("INVALID_INPUT", EnvironmentStatus::kInvalidInput);
+
+  py::class_<WristEnvironment, std::shared_ptr<WristEnvironment>>(
+      m, "WristEnvironment", "What surrounds the probe: decides the probe axis and the force on the robot at W.")
+      .def(
+          "evaluate",
+          [](WristEnvironment& env, double t, const py::object& W, const py::object& axis_previous) {
+            EnvironmentSample sample;
+            const EnvironmentStatus status =
+                env.evaluate(t, as_vector3(W, "W"), as_vector3(axis_previous, "axis_previous"), sample);
+            return py::make_tuple(status, sample.O_probe_axis, sample.O_force_on_wrist_n);
+          },
+          py::arg("t"), py::arg("W"), py::arg("axis_previous"),
+          "Returns (status, probe axis (3,), force on the robot at W (3,)), base frame.");
+  py::class_<FreeSpaceEnvironment, WristEnvironment, std::shared_ptr<FreeSpaceEnvironment>>(
+      m, "FreeSpaceEnvironment", "Free space: the clinician holds the probe orientation; no force at W.")
+      .def(py::init([](const py::object& axis) {
+             return std::make_shared<FreeSpaceEnvironment>(as_vector3(axis, "axis"));
+           }),
+           py::arg("axis"));
+  py::class_<WristSpringEnvironment, WristEnvironment, std::shared_ptr<WristSpringEnvironment>>(
+      m, "WristSpringEnvironment", "A linear spring pulling W to a rest point (N/m), the axis held constant.")
+      .def(py::init([](const py::object& axis, const py::object& rest, const py::object& stiffness) {
+             return std::make_shared<WristSpringEnvironment>(as_vector3(axis, "axis"), as_vector3(rest, "rest_point"),
+                                                             as_matrix3(stiffness, "stiffness"));
+           }),
+           py::arg("axis"), py::arg("rest_point"), py::arg("stiffness"));
+
+  py::class_<SimBackendConfig> config(m, "SimBackendConfig", R"doc(
+The simulated plant: its own ApolloModel (which may differ from the
+controller's), integration step, friction, brakes, encoders.)doc");
+  config.def(py::init<>())
+      .def("validate", &SimBackendConfig::validate)
+      .def_readwrite("plant_model", &SimBackendConfig::plant_model)
+      .def_readwrite("physics_step", &SimBackendConfig::physics_step_s)
+      .def_readwrite("quantize_encoders", &SimBackendConfig::quantize_encoders)
+      .def_readwrite("encoder_noise_std_counts", &SimBackendConfig::encoder_noise_std_counts)
+      .def_readwrite("noise_seed", &SimBackendConfig::noise_seed);
+  const auto vec3 = [&config](const char* name, Eigen::Vector3d SimBackendConfig::*member, const char* doc) {
+    config.def_property(
+        name, [member](const SimBackendConfig& c) { return Eigen::Vector3d(c.*member); },
+        [member, name](SimBackendConfig& c, const py::object& v) { c.*member = as_vector3(v, name); }, doc);
+  };
+  vec3("viscous_friction", &SimBackendConfig::viscous_friction_nm_s_rad, "Per joint, N m s/rad.");
+  vec3("coulomb_friction", &SimBackendConfig::coulomb_friction_nm, "Per joint, N m.");
+  vec3("brake_holding_torque", &SimBackendConfig::brake_holding_torque_nm, "Per joint, N m.");
+  config.def_property(
+      "initial_joints", [](const SimBackendConfig& c) { return Vector6d(c.initial_joints_rad); },
+      [](SimBackendConfig& c, const py::object& v) { c.initial_joints_rad = as_vector6(v, "initial_joints"); },
+      "q1..q6 at the start, rad.");
+
+  py::class_<SimBackend, JointBackend>(m, "SimBackend", "The simulated Apollo behind the JointBackend interface.")
+      .def(py::init<const SimBackendConfig&, std::shared_ptr<WristEnvironment>>(), py::arg("config") = SimBackendConfig(),
+           py::arg("environment") = nullptr)
+      .def_property(
+          "external_wrist_force", [](const SimBackend& b) { return b.external_wrist_force(); },
+          [](SimBackend& b, const py::object& f) {
+            const Eigen::Vector3d force = as_vector3(f, "external_wrist_force");
+            if (!force.allFinite()) throw py::value_error("external_wrist_force: must be finite");
+            b.set_external_wrist_force(force);
+          },
+          "Force on the robot at W (base frame, N), added to the environment's.")
+      .def("set_environment", &SimBackend::set_environment, py::arg("environment"))
+      .def(
+          "reset", [](SimBackend& b, const py::object& q) { b.reset(as_vector6(q, "joints")); }, py::arg("joints"))
+      .def_property_readonly("true_q_active", &SimBackend::true_q_active)
+      .def_property_readonly("true_qd_active", &SimBackend::true_qd_active)
+      .def_property_readonly("true_q_passive", &SimBackend::true_q_passive)
+      .def_property_readonly("true_wrist_position", &SimBackend::true_wrist_position)
+      .def_property_readonly("true_tip_position", &SimBackend::true_tip_position)
+      .def_property_readonly("applied_torque", &SimBackend::applied_torque)
+      .def_property_readonly("brakes_engaged", &SimBackend::brakes_engaged)
+      .def_property_readonly("sim_time", &SimBackend::sim_time)
+      .def_property_readonly("environment_failures", &SimBackend::environment_failures)
+      .def_property_readonly("last_environment_status", &SimBackend::last_environment_status)
+      .def_property_readonly("wrist_limit_hits", &SimBackend::wrist_limit_hits);
+}
+
+}  // namespace bindings
+}  // namespace freewrist

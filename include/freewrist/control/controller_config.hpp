@@ -1,0 +1,50 @@
+// Gains and limits of the torque loop. Validated at configuration time.
+// See docs/control.md for the reasoning behind each default and the
+// stability margin they leave against the tissue stiffness range.
+#pragma once
+
+#include <Eigen/Core>
+
+namespace freewrist {
+
+/// The impedance law at W (Eq. 2 plus damping):
+/// f = k_p e_W + k_i * integral(e_W) - k_d v_W, tau = tau_grav + J_W^T f.
+struct WristImpedanceGains {
+  double stiffness_n_m = 300.0;        // k_p: low on purpose, soft for the patient
+  double integral_gain_n_m_s = 600.0;  // k_i: removes the static error (time scale k_p/k_i = 0.5 s)
+  /// k_d: Eq. 2 has none; on the real robot joint friction supplies it. A PI on
+  /// position alone around a mass is not asymptotically stable (Routh: k_d k_p > m k_i).
+  double damping_n_s_m = 40.0;
+  /// Anti-windup: |k_i * integral| per axis never exceeds this.
+  double integral_force_limit_n = 12.0;
+
+  void validate(const char* owner) const;
+};
+
+/// Bounds on the moving set-point of W in ADJUSTMENT (never a step).
+struct SetpointLimits {
+  double max_speed_m_s = 0.02;
+  double max_acceleration_m_s2 = 0.1;
+
+  void validate(const char* owner) const;
+};
+
+struct ControllerConfig {
+  double period_s = 1e-3;  // the 1 kHz torque loop
+  WristImpedanceGains impedance;
+  /// FREE mode: gravity compensation only (transparent). A small optional
+  /// viscous term at W, 0 by default.
+  double free_damping_n_s_m = 0.0;
+  /// Joint velocities: backward difference of the encoders, then a first-order low-pass.
+  double velocity_filter_cutoff_hz = 50.0;
+  /// Safety filter: per-joint torque rate limit (N m / s). Per-joint saturation
+  /// comes from the model's torque limits, scaled by torque_limit_scale (<= 1).
+  Eigen::Vector3d torque_rate_limit_nm_s = Eigen::Vector3d::Constant(300.0);
+  double torque_limit_scale = 1.0;
+  SetpointLimits adjustment;
+
+  /// Throws ConfigError naming the first invalid field.
+  void validate() const;
+};
+
+}  // namespace freewrist

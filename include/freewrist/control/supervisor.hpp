@@ -1,0 +1,142 @@
+// The supervisor: picks the control law for the operating mode and runs one
+// tick of the 1 kHz loop:  backend.read -> kinematics (W, T, J_W) -> law ->
+// safety filter -> backend.write.
+//
+// Modes (the paper's FREE / LOCKED / ADJUSTMENT, plus DISABLED and FAULT):
+//   DISABLED --enable--> LOCKED (at the current W) <--> FREE <--> ADJUSTMENT
+//   any enabled mode --(fault)--> FAULT --recover--> DISABLED
+// Faults latch: only recover() leaves FAULT, after re-checking the backend and
+// the state. The safe output (FAULT and DISABLED) is brakes on, zero torque.
+//
+// tick() allocates nothing, takes no lock, throws nothing; the other calls are
+// made between ticks by the owner of the loop.
+#pragma once
+
+#include <cstdint>
+
+#include <Eigen/Core>
+
+#include "freewrist/control/controller_config.hpp"
+#include "freewrist/control/laws.hpp"
+#include "freewrist/hal/joint_backend.hpp"
+#include "freewrist/kinematics/kinematics.hpp"
+#include "freewrist/model/apollo_model.hpp"
+
+namespace freewrist {
+
+enum class Mode : int {
+  kDisabled = 0,
+  kFree = 1,        // gravity compensation only: the clinician moves the probe
+  kLocked = 2,      // impedance at W around the captured set-point
+  kAdjustment = 3,  // the robot moves W itself along a smooth set-point
+  kFault = 4,
+};
+
+enum class FaultCause : int {
+  kNone = 0,
+  kBackendReadError = 1,
+  kBackendWriteError = 2,
+  kNonFiniteState = 3,
+  kNonFiniteCommand = 4,
+  kClockNotMonotonic = 5,
+};
+
+enum class CommandStatus : int {
+  kAccepted = 0,
+  kRejectedInFault = 1,     // recover() first
+  kRejectedDisabled = 2,    // enable() first
+  kRejectedInvalid = 3,     // not a mode you can request, or a non-finite target
+  kBackendError = 4,        // the backend refused a lifecycle step
+};
+
+enum class TickStatus : int {
+  kOk = 0,
+  kLimited = 1,   // the safety filter saturated or rate-limited the law
+  kDisabled = 2,  // nothing commanded
+  kFault = 3,     // in FAULT: the safe output
+};
+
+const char* to_string(Mode mode);
+const char* to_string(FaultCause cause);
+const char* to_string(CommandStatus status);
+const char* to_string(TickStatus status);
+
+/// Everything one tick saw and did (base frame).
+struct TickRecord {
+  double t_s = 0.0;
+  Mode mode = Mode::kDisabled;
+  FaultCause fault = FaultCause::kNone;
+  TickStatus status = TickStatus::kDisabled;
+  Eigen::Vector3d q_active = Eigen::Vector3d::Zero();
+  Eigen::Vector3d qd_filtered = Eigen::Vector3d::Zero();
+  Eigen::Vector3d q_passive = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_W = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_T = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_W_setpoint = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_force_at_W = Eigen::Vector3d::Zero();   // the law's Cartesian force
+  Eigen::Vector3d tau_requested = Eigen::Vector3d::Zero();  // before the safety filter
+  Eigen::Vector3d tau_command = Eigen::Vector3d::Zero();    // what was written
+};
+
+class Supervisor {
+ public:
+  /// The backend must outlive the supervisor. Throws ConfigError.
+  Supervisor(JointBackend& backend, const ApolloModel& controller_model, const ControllerConfig& config);
+
+  // ---- commands (between ticks) --------------------------------------------------
+  /// Configure and activate the backend, read the state, release the brakes
+  /// with the motors preloaded with gravity, and enter LOCKED at the current W.
+  CommandStatus enable(double t_s);
+  /// Brakes on, zero torque, backend deactivated; mode DISABLED.
+  CommandStatus disable();
+  /// FREE, LOCKED or ADJUSTMENT. LOCKED captures the current W and resets the
+  /// integral; ADJUSTMENT starts its set-point at the current W.
+  CommandStatus request_mode(Mode mode);
+  /// Goal of W in ADJUSTMENT (reached with bounded speed and acceleration).
+  CommandStatus set_wrist_goal(const Eigen::Vector3d& O_W_goal);
+  /// Leave FAULT: the backend must recover and give a finite state; the
+  /// supervisor then goes to DISABLED (enable() again to move).
+  CommandStatus recover(double t_s);
+
+  // ---- the real-time cycle -------------------------------------------------------
+  TickStatus tick(double t_s) noexcept;
+
+  Mode mode() const noexcept { return mode_; }
+  FaultCause fault_cause() const noexcept { return fault_; }
+  const TickRecord& last_tick() const noexcept { return record_; }
+  const JointState& last_state() const noexcept { return state_; }
+  const ControllerConfig& config() const noexcept { return config_; }
+  Kinematics& kinematics() noexcept { return kinematics_; }
+  const WristImpedanceLaw& impedance() const noexcept { return impedance_; }
+  const SetpointGenerator& setpoint() const noexcept { return setpoint_; }
+  std::uint64_t tick_count() const noexcept { return tick_count_; }
+
+ private:
+  bool state_is_finite() const noexcept;
+  void update_kinematics() noexcept;
+  void latch_fault(FaultCause cause) noexcept;
+  void write_safe_output(double t_s) noexcept;
+  void capture_lock() noexcept;
+
+  JointBackend& backend_;
+  ControllerConfig config_;
+  Kinematics kinematics_;
+  VelocityEstimator velocity_;
+  WristImpedanceLaw impedance_;
+  SafetyFilter safety_;
+  SetpointGenerator setpoint_;
+
+  Mode mode_ = Mode::kDisabled;
+  FaultCause fault_ = FaultCause::kNone;
+  JointState state_;
+  TickRecord record_;
+  Eigen::Matrix3d J_W_ = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d tau_gravity_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_W_locked_ = Eigen::Vector3d::Zero();
+  double t_last_ = 0.0;
+  bool has_last_t_ = false;
+  bool limited_last_tick_ = false;
+  std::uint64_t tick_count_ = 0;
+};
+
+}  // namespace freewrist

@@ -1,0 +1,65 @@
+// A simulated session: the SimBackend and the Supervisor that drives it,
+// run for N ticks in C++ with the trajectories returned as arrays, so that
+// experiments and tests never loop per tick in Python.
+#pragma once
+
+#include <memory>
+
+#include <Eigen/Core>
+
+#include "freewrist/control/supervisor.hpp"
+#include "freewrist/sim/sim_backend.hpp"
+
+namespace freewrist {
+
+using MatrixX3dRowMajor = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+/// One row per tick (base frame, SI units).
+struct Trajectory {
+  Eigen::VectorXd t_s;
+  Eigen::VectorXi mode;    // Mode as int
+  Eigen::VectorXi status;  // TickStatus as int
+  Eigen::VectorXi fault;   // FaultCause as int
+  MatrixX3dRowMajor q_active, qd_filtered, q_passive;
+  MatrixX3dRowMajor O_W, O_T, O_W_setpoint, O_force_at_W;
+  MatrixX3dRowMajor tau_requested, tau_command;
+  MatrixX3dRowMajor O_W_true, O_external_force;  // ground truth of the simulator
+
+  void resize(Eigen::Index n);
+  Eigen::Index size() const { return t_s.size(); }
+  /// Stores tick k. No allocation (the arrays are presized).
+  void store(Eigen::Index k, const TickRecord& record, const Eigen::Vector3d& O_W_true,
+             const Eigen::Vector3d& O_external_force) noexcept;
+};
+
+class SimSession {
+ public:
+  /// controller_model is what the controller believes; backend_config holds the
+  /// "true" plant. environment == nullptr: free space.
+  SimSession(const SimBackendConfig& backend_config, const ApolloModel& controller_model,
+             const ControllerConfig& controller_config, std::shared_ptr<WristEnvironment> environment = nullptr);
+
+  SimBackend& backend() { return backend_; }
+  Supervisor& supervisor() { return supervisor_; }
+  double time_s() const { return t_s_; }
+  double period_s() const { return supervisor_.config().period_s; }
+
+  CommandStatus enable() { return supervisor_.enable(t_s_); }
+
+  /// Runs n_ticks ticks. O_external_force: empty (keep the backend's current
+  /// external force), 1x3 (constant) or n_ticks x 3 (one row per tick).
+  /// Throws ConfigError for a wrong shape or a non-finite force.
+  Trajectory run(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force);
+  Trajectory run(Eigen::Index n_ticks);
+  /// The same into a caller's presized trajectory, from row `offset`.
+  void run_into(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force,
+                Trajectory& out, Eigen::Index offset);
+
+ private:
+  SimBackend backend_;
+  Supervisor supervisor_;
+  double t_s_ = 0.0;
+  Eigen::Index tick_index_ = 0;
+};
+
+}  // namespace freewrist

@@ -1,0 +1,41 @@
+"""The freewrist command line: ``freewrist <command> [options]``.
+
+Each command lives in its own module, which defines ``register(subparsers)``:
+it adds its parser and sets ``func`` (called with the parsed arguments,
+returning an exit code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMAND_MODULES = [
+    "freewrist.demo",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="freewrist",
+        description="Free-wrist comanipulator: simulated sessions, estimator studies and reports.",
+    )
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for module_name in COMMAND_MODULES:
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, OSError) as error:  # configuration and file errors: a clear line, no traceback
+        print(f"freewrist {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

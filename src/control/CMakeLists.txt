@@ -1,0 +1,1 @@
+target_sources(freewrist PRIVATE laws.cpp supervisor.cpp)

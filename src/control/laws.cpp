@@ -1,0 +1,179 @@
+#include "freewrist/control/laws.hpp"
+
+#include <cmath>
+#include <string>
+
+#include "freewrist/model/apollo_model.hpp"
+
+namespace freewrist {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+void require(bool ok, const char* owner, const char* field, const char* reason) {
+  if (!ok) throw ConfigError(std::string(owner) + "." + field + ": " + reason);
+}
+
+bool positive_finite(double v) { return std::isfinite(v) && v > 0.0; }
+bool nonnegative_finite(double v) { return std::isfinite(v) && v >= 0.0; }
+
+}  // namespace
+
+// ------------------------------------------------------------------ configuration
+
+void WristImpedanceGains::validate(const char* owner) const {
+  require(nonnegative_finite(stiffness_n_m), owner, "stiffness_n_m", "must be finite and >= 0");
+  require(nonnegative_finite(integral_gain_n_m_s), owner, "integral_gain_n_m_s", "must be finite and >= 0");
+  require(nonnegative_finite(damping_n_s_m), owner, "damping_n_s_m", "must be finite and >= 0");
+  require(nonnegative_finite(integral_force_limit_n), owner, "integral_force_limit_n", "must be finite and >= 0");
+  require(!(integral_gain_n_m_s > 0.0 && damping_n_s_m == 0.0), owner, "damping_n_s_m",
+          "must be > 0 when integral_gain_n_m_s > 0 (a PI on position around a mass is not stable)");
+}
+
+void SetpointLimits::validate(const char* owner) const {
+  require(positive_finite(max_speed_m_s) && max_speed_m_s <= 0.2, owner, "max_speed_m_s", "must be in (0, 0.2] m/s");
+  require(positive_finite(max_acceleration_m_s2) && max_acceleration_m_s2 <= 2.0, owner, "max_acceleration_m_s2",
+          "must be in (0, 2] m/s^2");
+}
+
+void ControllerConfig::validate() const {
+  require(positive_finite(period_s) && period_s <= 0.01, "ControllerConfig", "period_s", "must be in (0, 0.01] s");
+  impedance.validate("ControllerConfig.impedance");
+  require(nonnegative_finite(free_damping_n_s_m), "ControllerConfig", "free_damping_n_s_m", "must be finite and >= 0");
+  require(positive_finite(velocity_filter_cutoff_hz) && velocity_filter_cutoff_hz < 0.5 / period_s,
+          "ControllerConfig", "velocity_filter_cutoff_hz", "must be > 0 and below the Nyquist frequency");
+  require(torque_rate_limit_nm_s.allFinite() && torque_rate_limit_nm_s.minCoeff() > 0.0, "ControllerConfig",
+          "torque_rate_limit_nm_s", "must be finite and > 0");
+  require(positive_finite(torque_limit_scale) && torque_limit_scale <= 1.0, "ControllerConfig", "torque_limit_scale",
+          "must be in (0, 1]");
+  adjustment.validate("ControllerConfig.adjustment");
+}
+
+// ------------------------------------------------------------------ velocity estimation
+
+VelocityEstimator::VelocityEstimator(double period_s, double cutoff_hz) : cutoff_rad_s_(2.0 * kPi * cutoff_hz) {
+  require(positive_finite(period_s), "VelocityEstimator", "period_s", "must be finite and > 0");
+  require(positive_finite(cutoff_hz), "VelocityEstimator", "cutoff_hz", "must be finite and > 0");
+}
+
+void VelocityEstimator::reset(const Eigen::Vector3d& q) noexcept {
+  q_previous_ = q;
+  velocity_.setZero();
+  primed_ = q.allFinite();
+}
+
+const Eigen::Vector3d& VelocityEstimator::update(const Eigen::Vector3d& q, double dt_s) noexcept {
+  if (!q.allFinite() || !(dt_s > 0.0) || !std::isfinite(dt_s)) return velocity_;
+  if (!primed_) {
+    reset(q);
+    return velocity_;
+  }
+  const Eigen::Vector3d raw = (q - q_previous_) / dt_s;
+  // Exact discretisation of a first-order low-pass for this step.
+  const double alpha = 1.0 - std::exp(-cutoff_rad_s_ * dt_s);
+  velocity_ += alpha * (raw - velocity_);
+  q_previous_ = q;
+  return velocity_;
+}
+
+// ------------------------------------------------------------------ impedance at W
+
+Eigen::Vector3d WristImpedanceLaw::force(const Eigen::Vector3d& O_W_setpoint, const Eigen::Vector3d& O_W,
+                                         const Eigen::Vector3d& O_v_W, double dt_s, bool integrate) noexcept {
+  const Eigen::Vector3d error = O_W_setpoint - O_W;
+  if (integrate && gains_.integral_gain_n_m_s > 0.0) {
+    const double bound = gains_.integral_force_limit_n / gains_.integral_gain_n_m_s;
+    integral_ = (integral_ + error * dt_s).cwiseMax(-bound).cwiseMin(bound);
+  }
+  return gains_.stiffness_n_m * error + gains_.integral_gain_n_m_s * integral_ - gains_.damping_n_s_m * O_v_W;
+}
+
+// ------------------------------------------------------------------ safety filter
+
+SafetyFilter::SafetyFilter(const Eigen::Vector3d& torque_limit_nm, const Eigen::Vector3d& torque_rate_limit_nm_s)
+    : torque_limit_(torque_limit_nm), torque_rate_limit_(torque_rate_limit_nm_s) {
+  require(torque_limit_.allFinite() && torque_limit_.minCoeff() > 0.0, "SafetyFilter", "torque_limit_nm",
+          "must be finite and > 0");
+  require(torque_rate_limit_.allFinite() && torque_rate_limit_.minCoeff() > 0.0, "SafetyFilter",
+          "torque_rate_limit_nm_s", "must be finite and > 0");
+}
+
+void SafetyFilter::reset(const Eigen::Vector3d& tau_previous) noexcept {
+  tau_previous_.setZero();
+  if (tau_previous.allFinite()) tau_previous_ = tau_previous.cwiseMax(-torque_limit_).cwiseMin(torque_limit_);
+  limited_.setConstant(false);
+}
+
+SafetyFilterStatus SafetyFilter::filter(const Eigen::Vector3d& tau_requested, double dt_s,
+                                        Eigen::Vector3d& tau_out) noexcept {
+  if (!tau_requested.allFinite() || !std::isfinite(dt_s)) {
+    tau_out.setZero();
+    tau_previous_.setZero();
+    limited_.setConstant(true);
+    return SafetyFilterStatus::kNonFinite;
+  }
+  const double dt = dt_s > 0.0 ? dt_s : 0.0;
+  bool any = false;
+  for (int i = 0; i < 3; ++i) {
+    const double step = torque_rate_limit_(i) * dt;
+    const double rate_limited =
+        std::max(tau_previous_(i) - step, std::min(tau_previous_(i) + step, tau_requested(i)));
+    const double saturated = std::max(-torque_limit_(i), std::min(torque_limit_(i), rate_limited));
+    limited_(i) = saturated != tau_requested(i);
+    any = any || limited_(i);
+    tau_out(i) = saturated;
+  }
+  tau_previous_ = tau_out;
+  return any ? SafetyFilterStatus::kLimited : SafetyFilterStatus::kOk;
+}
+
+// ------------------------------------------------------------------ set-point generator
+
+void SetpointGenerator::reset(const Eigen::Vector3d& O_position) noexcept {
+  position_ = O_position;
+  goal_ = O_position;
+  velocity_.setZero();
+}
+
+bool SetpointGenerator::set_goal(const Eigen::Vector3d& O_goal) noexcept {
+  if (!O_goal.allFinite()) return false;
+  goal_ = O_goal;
+  return true;
+}
+
+bool SetpointGenerator::arrived() const noexcept {
+  return (goal_ - position_).norm() < 1e-9 && velocity_.norm() < 1e-9;
+}
+
+const Eigen::Vector3d& SetpointGenerator::step(double dt_s) noexcept {
+  if (!(dt_s > 0.0) || !std::isfinite(dt_s)) return position_;
+  const Eigen::Vector3d to_goal = goal_ - position_;
+  const double distance = to_goal.norm();
+  const double a_max = limits_.max_acceleration_m_s2;
+  // Desired velocity: toward the goal, capped by the speed limit and by the
+  // speed from which we can still stop at the goal with a_max (sqrt(2 a d)),
+  // evaluated for the distance left after this step.
+  Eigen::Vector3d v_desired = Eigen::Vector3d::Zero();
+  if (distance > 0.0) {
+    const double v_stop = std::sqrt(2.0 * a_max * distance) - a_max * dt_s;
+    const double speed = std::max(0.0, std::min(limits_.max_speed_m_s, v_stop));
+    v_desired = to_goal * (std::min(speed, distance / dt_s) / distance);
+  }
+  // Bounded acceleration toward that velocity.
+  Eigen::Vector3d dv = v_desired - velocity_;
+  const double dv_max = a_max * dt_s;
+  const double dv_norm = dv.norm();
+  if (dv_norm > dv_max) dv *= dv_max / dv_norm;
+  velocity_ += dv;
+  const Eigen::Vector3d advance = velocity_ * dt_s;
+  if (advance.norm() >= distance && velocity_.norm() <= dv_max) {
+    // Reaches the goal this step with a speed that one step of a_max can cancel: land.
+    position_ = goal_;
+    velocity_.setZero();
+  } else {
+    position_ += advance;
+  }
+  return position_;
+}
+
+}  // namespace freewrist

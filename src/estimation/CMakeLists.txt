@@ -1,0 +1,1 @@
+# Estimators of the interaction matrix J (Eigen only; DESIGN.md §4).

@@ -1,0 +1,173 @@
+#include "freewrist/model/apollo_model.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include <Eigen/Eigenvalues>
+
+namespace freewrist {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double deg(double degrees) { return degrees * kPi / 180.0; }
+
+// A slender rod of mass m and length l along the given axis of the link frame,
+// centred at com: the textbook inertia m l^2 / 12 about its two transverse axes.
+LinkInertia rod(double mass, const Eigen::Vector3d& com, int axis, double length, double radius) {
+  LinkInertia link;
+  link.mass_kg = mass;
+  link.center_of_mass_m = com;
+  const double transverse = mass * (3.0 * radius * radius + length * length) / 12.0;
+  const double axial = 0.5 * mass * radius * radius;
+  link.inertia_about_com_kg_m2 = Eigen::Vector3d::Constant(transverse).asDiagonal();
+  link.inertia_about_com_kg_m2(axis, axis) = axial;
+  return link;
+}
+
+[[noreturn]] void fail(const std::string& field, const std::string& reason) {
+  throw ConfigError("ApolloModel." + field + ": " + reason);
+}
+
+void require_finite(double value, const std::string& field) {
+  if (!std::isfinite(value)) fail(field, "must be finite (got " + std::to_string(value) + ")");
+}
+
+void require_finite(const Eigen::Ref<const Eigen::MatrixXd>& value, const std::string& field) {
+  if (!value.allFinite()) fail(field, "must be finite");
+}
+
+std::string indexed(const char* name, int i, const char* member) {
+  std::ostringstream os;
+  os << name << '[' << i << "]." << member;
+  return os.str();
+}
+
+}  // namespace
+
+ApolloModel::ApolloModel() {
+  // DESIGN.md §2, Table 1 read correctly: (alpha_{i-1}, a_{i-1}, d_i, theta offset).
+  dh = {{
+      {0.0, 0.0, 0.0, 0.0},
+      {kPi / 2.0, 0.0, 0.0, 0.0},
+      {0.0, 0.25, 0.0, 0.0},
+      {kPi / 2.0, 0.0, 0.30, 0.0},
+      {-kPi / 4.0, 0.0, 0.0, 0.0},
+      {-kPi / 2.0, 0.0, 0.0, 0.0},
+  }};
+  probe_tip_in_frame6_m = Eigen::Vector3d(0.0, 0.0, 0.25);
+
+  // Plausible values for a light comanipulator (the paper gives none; see
+  // docs/model.md). Link 1: the shoulder yaw housing, mass on the z1 axis.
+  // Link 2: the 0.25 m upper arm along x2. Link 3: the 0.30 m forearm, which
+  // runs from the elbow to W along -y3 (frame 4 is Rx(pi/2) Tz(0.30) of frame 3).
+  links = {{
+      rod(2.0, Eigen::Vector3d(0.0, 0.0, 0.05), 2, 0.10, 0.05),
+      rod(1.2, Eigen::Vector3d(0.125, 0.0, 0.0), 0, 0.25, 0.03),
+      rod(0.8, Eigen::Vector3d(0.0, -0.15, 0.0), 1, 0.30, 0.025),
+  }};
+  wrist_payload_mass_kg = 0.6;  // passive wrist ~0.35 kg + endocavity probe ~0.25 kg
+
+  // Position limits leave the nominal pose >= 60 deg from every stop.
+  joint_limits = {{
+      {deg(-150), deg(150), 2.0, 10.0},
+      {deg(-120), deg(120), 2.0, 20.0},
+      {deg(-135), deg(135), 2.0, 10.0},
+      {deg(-180), deg(180), 6.0, 0.0},
+      {deg(-180), deg(180), 6.0, 0.0},
+      {deg(-180), deg(180), 6.0, 0.0},
+  }};
+  // Motor encoders 4096 counts x 4 (quadrature) through a 50:1 gear; the
+  // passive wrist carries 14-bit absolute encoders.
+  encoder_counts_per_rev = {{819200.0, 819200.0, 819200.0, 16384.0, 16384.0, 16384.0}};
+  gravity_in_base_m_s2 = Eigen::Vector3d(0.0, 0.0, -9.81);
+}
+
+void ApolloModel::validate() const {
+  for (int i = 0; i < kNumJoints; ++i) {
+    const ModifiedDhRow& row = dh[i];
+    require_finite(row.alpha_prev_rad, indexed("dh", i, "alpha_prev_rad"));
+    require_finite(row.a_prev_m, indexed("dh", i, "a_prev_m"));
+    require_finite(row.d_m, indexed("dh", i, "d_m"));
+    require_finite(row.theta_offset_rad, indexed("dh", i, "theta_offset_rad"));
+  }
+  // W is the common origin of frames 4, 5, 6: rows 5 and 6 must not translate.
+  for (int i = 4; i < kNumJoints; ++i) {
+    if (dh[i].a_prev_m != 0.0 || dh[i].d_m != 0.0)
+      fail(indexed("dh", i, "a_prev_m/d_m"),
+           "must be 0: the passive wrist axes must meet at W (a spherical wrist)");
+  }
+  require_finite(probe_tip_in_frame6_m, "probe_tip_in_frame6_m");
+  if (probe_tip_in_frame6_m.norm() < 1e-3)
+    fail("probe_tip_in_frame6_m", "the probe tip must be at least 1 mm from W");
+
+  for (int i = 0; i < kNumActiveJoints; ++i) {
+    const LinkInertia& link = links[i];
+    require_finite(link.mass_kg, indexed("links", i, "mass_kg"));
+    if (link.mass_kg < 0.0) fail(indexed("links", i, "mass_kg"), "must be >= 0");
+    require_finite(link.center_of_mass_m, indexed("links", i, "center_of_mass_m"));
+    const Eigen::Matrix3d& inertia = link.inertia_about_com_kg_m2;
+    const std::string field = indexed("links", i, "inertia_about_com_kg_m2");
+    require_finite(inertia, field);
+    if ((inertia - inertia.transpose()).cwiseAbs().maxCoeff() > 1e-12)
+      fail(field, "must be symmetric");
+    // Physical consistency: positive semi-definite principal moments that obey the
+    // triangle inequality (I1 + I2 >= I3).
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(inertia, Eigen::EigenvaluesOnly);
+    const Eigen::Vector3d moments = eig.eigenvalues();
+    if (moments.minCoeff() < -1e-12) fail(field, "must be positive semi-definite");
+    if (moments(0) + moments(1) < moments(2) - 1e-12)
+      fail(field, "principal moments violate the triangle inequality I1 + I2 >= I3");
+  }
+  require_finite(wrist_payload_mass_kg, "wrist_payload_mass_kg");
+  if (wrist_payload_mass_kg < 0.0) fail("wrist_payload_mass_kg", "must be >= 0");
+
+  for (int i = 0; i < kNumJoints; ++i) {
+    const JointLimits& lim = joint_limits[i];
+    require_finite(lim.position_min_rad, indexed("joint_limits", i, "position_min_rad"));
+    require_finite(lim.position_max_rad, indexed("joint_limits", i, "position_max_rad"));
+    require_finite(lim.velocity_max_rad_s, indexed("joint_limits", i, "velocity_max_rad_s"));
+    require_finite(lim.torque_max_nm, indexed("joint_limits", i, "torque_max_nm"));
+    if (!(lim.position_min_rad < lim.position_max_rad))
+      fail(indexed("joint_limits", i, "position_min_rad"), "must be < position_max_rad");
+    if (!(lim.velocity_max_rad_s > 0.0))
+      fail(indexed("joint_limits", i, "velocity_max_rad_s"), "must be > 0");
+    if (i < kNumActiveJoints && !(lim.torque_max_nm > 0.0))
+      fail(indexed("joint_limits", i, "torque_max_nm"), "must be > 0 for a motorised joint");
+    if (i >= kNumActiveJoints && lim.torque_max_nm != 0.0)
+      fail(indexed("joint_limits", i, "torque_max_nm"), "must be 0: the wrist joints are passive");
+  }
+  for (int i = 0; i < kNumJoints; ++i) {
+    const double counts = encoder_counts_per_rev[i];
+    std::ostringstream field;
+    field << "encoder_counts_per_rev[" << i << "]";
+    require_finite(counts, field.str());
+    if (!(counts >= 1.0)) fail(field.str(), "must be >= 1");
+  }
+  require_finite(gravity_in_base_m_s2, "gravity_in_base_m_s2");
+  if (gravity_in_base_m_s2.norm() > 30.0)
+    fail("gravity_in_base_m_s2", "norm must be <= 30 m/s^2 (check the units)");
+}
+
+double ApolloModel::encoder_resolution_rad(int joint_index) const {
+  return 2.0 * kPi / encoder_counts_per_rev.at(static_cast<std::size_t>(joint_index));
+}
+
+Eigen::Vector3d NominalPose::active_joints_rad() {
+  // Shoulder raised 40 deg, elbow -40 deg: W at (0.1915, 0, -0.1393) m, J_W
+  // condition number 2.06 (the best the elbow offers), z4 horizontal, so the
+  // probe axis +x sits in the middle of the wrist's reachable band.
+  return Eigen::Vector3d(0.0, deg(40.0), deg(-40.0));
+}
+
+Vector6d NominalPose::joints_rad() {
+  // The passive angles that put z6 (the probe) along +x of the base;
+  // checked by tests/cpp/test_kinematics.cpp.
+  Vector6d q;
+  q << active_joints_rad(), 0.0, deg(-90.0), 0.0;
+  return q;
+}
+
+Eigen::Vector3d NominalPose::probe_axis_in_base() { return Eigen::Vector3d::UnitX(); }
+
+}  // namespace freewrist

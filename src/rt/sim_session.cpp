@@ -1,0 +1,71 @@
+#include "freewrist/rt/sim_session.hpp"
+
+#include <string>
+
+namespace freewrist {
+
+void Trajectory::resize(Eigen::Index n) {
+  t_s.resize(n);
+  mode.resize(n);
+  status.resize(n);
+  fault.resize(n);
+  for (MatrixX3dRowMajor* m : {&q_active, &qd_filtered, &q_passive, &O_W, &O_T, &O_W_setpoint, &O_force_at_W,
+                               &tau_requested, &tau_command, &O_W_true, &O_external_force})
+    m->resize(n, 3);
+}
+
+void Trajectory::store(Eigen::Index k, const TickRecord& r, const Eigen::Vector3d& W_true,
+                       const Eigen::Vector3d& f_external) noexcept {
+  t_s(k) = r.t_s;
+  mode(k) = static_cast<int>(r.mode);
+  status(k) = static_cast<int>(r.status);
+  fault(k) = static_cast<int>(r.fault);
+  q_active.row(k) = r.q_active.transpose();
+  qd_filtered.row(k) = r.qd_filtered.transpose();
+  q_passive.row(k) = r.q_passive.transpose();
+  O_W.row(k) = r.O_W.transpose();
+  O_T.row(k) = r.O_T.transpose();
+  O_W_setpoint.row(k) = r.O_W_setpoint.transpose();
+  O_force_at_W.row(k) = r.O_force_at_W.transpose();
+  tau_requested.row(k) = r.tau_requested.transpose();
+  tau_command.row(k) = r.tau_command.transpose();
+  O_W_true.row(k) = W_true.transpose();
+  O_external_force.row(k) = f_external.transpose();
+}
+
+SimSession::SimSession(const SimBackendConfig& backend_config, const ApolloModel& controller_model,
+                       const ControllerConfig& controller_config, std::shared_ptr<WristEnvironment> environment)
+    : backend_(backend_config, std::move(environment)), supervisor_(backend_, controller_model, controller_config) {}
+
+Trajectory SimSession::run(Eigen::Index n_ticks) { return run(n_ticks, MatrixX3dRowMajor(0, 3)); }
+
+Trajectory SimSession::run(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force) {
+  if (n_ticks < 0) throw ConfigError("SimSession.run: n_ticks must be >= 0");
+  Trajectory out;
+  out.resize(n_ticks);
+  run_into(n_ticks, O_external_force, out, 0);
+  return out;
+}
+
+void SimSession::run_into(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force,
+                          Trajectory& out, Eigen::Index offset) {
+  const Eigen::Index rows = O_external_force.rows();
+  if (rows != 0 && rows != 1 && rows != n_ticks)
+    throw ConfigError("SimSession.run: external force must have 0, 1 or n_ticks (" + std::to_string(n_ticks) +
+                      ") rows, got " + std::to_string(rows));
+  if (!O_external_force.allFinite()) throw ConfigError("SimSession.run: external force must be finite");
+  if (offset < 0 || offset + n_ticks > out.size())
+    throw ConfigError("SimSession.run_into: the trajectory is too short for offset + n_ticks");
+  const double dt = period_s();
+  for (Eigen::Index k = 0; k < n_ticks; ++k) {
+    if (rows == 1 || rows == n_ticks)
+      backend_.set_external_wrist_force(O_external_force.row(rows == 1 ? 0 : k).transpose());
+    ++tick_index_;
+    // Time from the tick count, so that long runs do not accumulate rounding.
+    t_s_ = static_cast<double>(tick_index_) * dt;
+    supervisor_.tick(t_s_);
+    out.store(offset + k, supervisor_.last_tick(), backend_.true_wrist_position(), backend_.external_wrist_force());
+  }
+}
+
+}  // namespace freewrist

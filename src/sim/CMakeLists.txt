@@ -1,0 +1,1 @@
+target_sources(freewrist PRIVATE environment.cpp sim_backend.cpp)

@@ -1,0 +1,207 @@
+#include "freewrist/sim/sim_backend.hpp"
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Cholesky>
+
+namespace freewrist {
+namespace {
+
+void require(bool ok, const std::string& field, const std::string& reason) {
+  if (!ok) throw ConfigError("SimBackendConfig." + field + ": " + reason);
+}
+
+constexpr int kFrictionIterations = 12;
+
+}  // namespace
+
+void SimBackendConfig::validate() const {
+  plant_model.validate();
+  require(std::isfinite(physics_step_s) && physics_step_s > 0.0 && physics_step_s <= 0.01, "physics_step_s",
+          "must be in (0, 0.01] s");
+  require(viscous_friction_nm_s_rad.allFinite() && viscous_friction_nm_s_rad.minCoeff() >= 0.0,
+          "viscous_friction_nm_s_rad", "must be finite and >= 0");
+  require(coulomb_friction_nm.allFinite() && coulomb_friction_nm.minCoeff() >= 0.0, "coulomb_friction_nm",
+          "must be finite and >= 0");
+  require(brake_holding_torque_nm.allFinite() && brake_holding_torque_nm.minCoeff() >= 0.0,
+          "brake_holding_torque_nm", "must be finite and >= 0");
+  require(std::isfinite(encoder_noise_std_counts) && encoder_noise_std_counts >= 0.0, "encoder_noise_std_counts",
+          "must be finite and >= 0");
+  require(initial_joints_rad.allFinite(), "initial_joints_rad", "must be finite");
+}
+
+SimBackend::SimBackend(const SimBackendConfig& config, std::shared_ptr<WristEnvironment> environment)
+    : config_(config), plant_(config.plant_model), noise_rng_(config.noise_seed), noise_(0.0, 1.0) {
+  config_.validate();
+  if (!environment) {
+    Kinematics& k = plant_;
+    environment = std::make_shared<FreeSpaceEnvironment>(k.probe_axis(config_.initial_joints_rad));
+  }
+  environment_ = std::move(environment);
+  reset(config_.initial_joints_rad);
+}
+
+void SimBackend::set_environment(std::shared_ptr<WristEnvironment> environment) {
+  if (!environment) throw ConfigError("SimBackend.environment: must not be null");
+  environment_ = std::move(environment);
+  Vector6d joints;
+  joints << q_, q_passive_;
+  reset(joints);
+}
+
+void SimBackend::reset(const Vector6d& joints_rad) {
+  if (!joints_rad.allFinite()) throw ConfigError("SimBackend.reset: joints must be finite");
+  q_ = joints_rad.head<3>();
+  qd_.setZero();
+  q_passive_ = joints_rad.tail<3>();
+  O_axis_ = plant_.probe_axis(joints_rad);
+  tau_command_.setZero();
+  tau_applied_.setZero();
+  has_previous_measure_ = false;
+  environment_failures_ = 0;
+  wrist_limit_hits_ = 0;
+  update_wrist_from_environment();
+  if (last_environment_status_ == EnvironmentStatus::kInvalidInput)
+    throw ConfigError("SimBackend.reset: the environment rejects this pose");
+}
+
+void SimBackend::set_external_wrist_force(const Eigen::Vector3d& O_force_n) noexcept { O_external_force_ = O_force_n; }
+
+Eigen::Vector3d SimBackend::true_wrist_position() { return plant_.wrist_position(q_); }
+
+Eigen::Vector3d SimBackend::true_tip_position() {
+  Vector6d joints;
+  joints << q_, q_passive_;
+  return plant_.tip_position(joints);
+}
+
+bool SimBackend::on_configure() { return true; }
+bool SimBackend::on_activate() { return true; }
+bool SimBackend::on_deactivate() {
+  tau_command_.setZero();
+  brakes_engaged_ = true;
+  return true;
+}
+bool SimBackend::on_recover() { return true; }
+void SimBackend::on_error() noexcept {
+  tau_command_.setZero();
+  brakes_engaged_ = true;
+}
+
+bool SimBackend::do_set_brakes(bool engaged) noexcept {
+  brakes_engaged_ = engaged;
+  return true;
+}
+
+bool SimBackend::do_write(double, const JointCommand& command) noexcept {
+  // A drive refuses a non-finite set-point; the supervisor never sends one.
+  if (!command.tau_active.allFinite()) return false;
+  tau_command_ = command.tau_active;
+  return true;
+}
+
+void SimBackend::update_wrist_from_environment() noexcept {
+  const Eigen::Vector3d O_W = plant_.wrist_position(q_);
+  EnvironmentSample sample;
+  sample.O_probe_axis = O_axis_;
+  const EnvironmentStatus status = environment_->evaluate(t_, O_W, O_axis_, sample);
+  last_environment_status_ = status;
+  if (status != EnvironmentStatus::kOk) {
+    ++environment_failures_;
+    if (status == EnvironmentStatus::kInvalidInput || !sample.O_probe_axis.allFinite() ||
+        !sample.O_force_on_wrist_n.allFinite())
+      return;  // keep the last good axis and force
+  }
+  O_environment_force_ = sample.O_force_on_wrist_n;
+  Eigen::Vector3d q_passive_new;
+  const WristIkStatus ik = plant_.passive_angles_for_axis(q_, sample.O_probe_axis, q_passive_, q_passive_new);
+  if (ik == WristIkStatus::kInvalidInput) return;
+  if (ik == WristIkStatus::kUnreachable) ++wrist_limit_hits_;
+  q_passive_ = q_passive_new;
+  Vector6d joints;
+  joints << q_, q_passive_;
+  O_axis_ = plant_.probe_axis(joints);
+}
+
+void SimBackend::integrate_step(double h) noexcept {
+  const JointLimits* limits = config_.plant_model.joint_limits.data();
+  for (int i = 0; i < kNumActiveJoints; ++i) {
+    const double limit = limits[i].torque_max_nm;
+    tau_applied_(i) = lifecycle_state() == LifecycleState::kActive
+                          ? std::max(-limit, std::min(limit, tau_command_(i)))
+                          : 0.0;
+  }
+  const Eigen::Matrix3d M = plant_.mass_matrix(q_);
+  const Eigen::Vector3d c = plant_.coriolis_torque(q_, qd_);
+  const Eigen::Vector3d g = plant_.gravity_torque(q_);
+  const Eigen::Matrix3d J_W = plant_.wrist_jacobian(q_);
+  const Eigen::Vector3d tau_other =
+      tau_applied_ - c - g + J_W.transpose() * (O_environment_force_ + O_external_force_);
+
+  // Implicit velocity step with set-valued (Coulomb + brake) friction:
+  // (M/h + B) v = M qd / h + tau_other + tau_f, |tau_f,i| <= c_i, tau_f opposes v.
+  // Solved by projected Gauss-Seidel (A is symmetric positive definite).
+  Eigen::Matrix3d A = M / h;
+  A.diagonal() += config_.viscous_friction_nm_s_rad;
+  const Eigen::Vector3d rhs = M * qd_ / h + tau_other;
+  Eigen::Vector3d capacity = config_.coulomb_friction_nm;
+  if (brakes_engaged_) capacity += config_.brake_holding_torque_nm;
+  Eigen::Vector3d v = A.ldlt().solve(rhs);  // friction-free guess
+  for (int iteration = 0; iteration < kFrictionIterations; ++iteration) {
+    for (int i = 0; i < kNumActiveJoints; ++i) {
+      const double r = rhs(i) - A.row(i).dot(v) + A(i, i) * v(i);
+      if (std::abs(r) <= capacity(i)) {
+        v(i) = 0.0;
+      } else {
+        v(i) = (r - std::copysign(capacity(i), r)) / A(i, i);
+      }
+    }
+  }
+  qd_ = v;
+  q_ += h * qd_;
+  t_ += h;
+  update_wrist_from_environment();
+}
+
+double SimBackend::measure(double angle, int joint_index) noexcept {
+  const double resolution = config_.plant_model.encoder_resolution_rad(joint_index);
+  double counts = angle / resolution;
+  if (config_.encoder_noise_std_counts > 0.0) counts += config_.encoder_noise_std_counts * noise_(noise_rng_);
+  if (config_.quantize_encoders) counts = std::round(counts);
+  return counts * resolution;
+}
+
+bool SimBackend::do_read(double t_s, JointState& state) noexcept {
+  if (!std::isfinite(t_s)) return false;
+  if (!time_started_) {
+    t_ = t_s;
+    time_started_ = true;
+  }
+  if (t_s < t_ - 1e-12) return false;  // time runs forward only
+  const double h_max = config_.physics_step_s;
+  while (t_s - t_ > 1e-12) {
+    const double remaining = t_s - t_;
+    // Equal steps of at most h_max across the interval.
+    const double steps = std::ceil(remaining / h_max - 1e-9);
+    integrate_step(remaining / steps);
+  }
+  t_ = t_s;
+  state.stamp_s = t_s;
+  for (int i = 0; i < kNumActiveJoints; ++i) state.q_active(i) = measure(q_(i), i);
+  for (int i = 0; i < kNumPassiveJoints; ++i) state.q_passive(i) = measure(q_passive_(i), kNumActiveJoints + i);
+  // Velocity as a drive reports it: the difference of successive encoder readings.
+  if (has_previous_measure_ && t_s > t_measured_previous_) {
+    state.qd_active = (state.q_active - q_measured_previous_) / (t_s - t_measured_previous_);
+  } else {
+    state.qd_active.setZero();
+  }
+  q_measured_previous_ = state.q_active;
+  t_measured_previous_ = t_s;
+  has_previous_measure_ = true;
+  state.tau_active = tau_applied_;
+  state.brakes_engaged = brakes_engaged_;
+  return true;
+}
+
+}  // namespace freewrist

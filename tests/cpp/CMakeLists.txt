@@ -1,0 +1,30 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Every tests/cpp/test_*.cpp goes into one GoogleTest executable.
+file(GLOB FREEWRIST_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
+add_executable(freewrist_tests ${FREEWRIST_TEST_SOURCES})
+target_include_directories(freewrist_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(freewrist_tests PRIVATE freewrist::freewrist GTest::gtest_main freewrist_warnings)
+gtest_discover_tests(freewrist_tests DISCOVERY_MODE PRE_TEST)
+
+# The allocation-counting tests replace the global operator new and delete,
+# so they live in their own executable.
+file(GLOB FREEWRIST_ALLOC_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/alloc/*.cpp")
+add_executable(freewrist_alloc_tests ${FREEWRIST_ALLOC_TEST_SOURCES})
+target_include_directories(freewrist_alloc_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(freewrist_alloc_tests PRIVATE freewrist::freewrist GTest::gtest_main freewrist_warnings)
+gtest_discover_tests(freewrist_alloc_tests DISCOVERY_MODE PRE_TEST)
+
+# A downstream real-time process: install the package into a scratch prefix,
+# then configure, build and run tests/downstream against it with find_package.
+if(NOT SKBUILD)
+  add_test(NAME downstream_find_package
+    COMMAND "${CMAKE_COMMAND}"
+      -DFREEWRIST_BINARY_DIR=${PROJECT_BINARY_DIR}
+      -DDOWNSTREAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}/tests/downstream
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/downstream
+      -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
+      -P "${PROJECT_SOURCE_DIR}/tests/downstream/run_downstream_test.cmake")
+  set_tests_properties(downstream_find_package PROPERTIES TIMEOUT 600)
+endif()
