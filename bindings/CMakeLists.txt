@@ -20,7 +20,8 @@ pybind11_add_module(_core
   control.cpp
   sim.cpp
   rt.cpp
-  estimation.cpp)
+  estimation.cpp
+  tissue.cpp)
 target_link_libraries(_core PRIVATE freewrist::freewrist freewrist_warnings)
 target_compile_definitions(_core PRIVATE FREEWRIST_VERSION="${PROJECT_VERSION}")
 

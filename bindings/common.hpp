@@ -39,6 +39,7 @@ void bind_control(py::module_& m);
 void bind_sim(py::module_& m);
 void bind_rt(py::module_& m);
 void bind_estimation(py::module_& m);
+void bind_tissue(py::module_& m);
 
 }  // namespace bindings
 }  // namespace freewrist

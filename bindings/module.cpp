@@ -13,5 +13,6 @@ PYBIND11_MODULE(_core, m) {
   freewrist::bindings::bind_control(m);
   freewrist::bindings::bind_estimation(m);
   freewrist::bindings::bind_sim(m);
+  freewrist::bindings::bind_tissue(m);
   freewrist::bindings::bind_rt(m);
 }
