@@ -1,5 +1,6 @@
 #include "freewrist/control/laws.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -9,6 +10,7 @@ namespace freewrist {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+constexpr double kLandingToleranceM = 1e-7;
 
 void require(bool ok, const char* owner, const char* field, const char* reason) {
   if (!ok) throw ConfigError(std::string(owner) + "." + field + ": " + reason);
@@ -78,14 +80,16 @@ const Eigen::Vector3d& VelocityEstimator::update(const Eigen::Vector3d& q, doubl
 
 // ------------------------------------------------------------------ impedance at W
 
-Eigen::Vector3d WristImpedanceLaw::force(const Eigen::Vector3d& O_W_setpoint, const Eigen::Vector3d& O_W,
-                                         const Eigen::Vector3d& O_v_W, double dt_s, bool integrate) noexcept {
+Eigen::Vector3d WristImpedanceLaw::force(const Eigen::Vector3d& O_W_setpoint, const Eigen::Vector3d& O_v_W_setpoint,
+                                         const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_v_W, double dt_s,
+                                         bool integrate) noexcept {
   const Eigen::Vector3d error = O_W_setpoint - O_W;
   if (integrate && gains_.integral_gain_n_m_s > 0.0) {
     const double bound = gains_.integral_force_limit_n / gains_.integral_gain_n_m_s;
     integral_ = (integral_ + error * dt_s).cwiseMax(-bound).cwiseMin(bound);
   }
-  return gains_.stiffness_n_m * error + gains_.integral_gain_n_m_s * integral_ - gains_.damping_n_s_m * O_v_W;
+  return gains_.stiffness_n_m * error + gains_.integral_gain_n_m_s * integral_ +
+         gains_.damping_n_s_m * (O_v_W_setpoint - O_v_W);
 }
 
 // ------------------------------------------------------------------ safety filter
@@ -150,29 +154,29 @@ const Eigen::Vector3d& SetpointGenerator::step(double dt_s) noexcept {
   const Eigen::Vector3d to_goal = goal_ - position_;
   const double distance = to_goal.norm();
   const double a_max = limits_.max_acceleration_m_s2;
-  // Desired velocity: toward the goal, capped by the speed limit and by the
-  // speed from which we can still stop at the goal with a_max (sqrt(2 a d)),
-  // evaluated for the distance left after this step.
+  const double dv_max = a_max * dt_s;
+  if (distance <= kLandingToleranceM && velocity_.norm() <= dv_max) {
+    // Within a tenth of a micrometre and slow enough to stop in one step: land.
+    position_ = goal_;
+    velocity_.setZero();
+    return position_;
+  }
+  // Desired speed toward the goal: the speed limit, the largest speed from
+  // which n steps of deceleration a_max dt stop within the distance
+  // (a dt^2 n (n + 1) / 2 <= d, the discrete form of sqrt(2 a d)), and no
+  // more than the distance in one step.
   Eigen::Vector3d v_desired = Eigen::Vector3d::Zero();
   if (distance > 0.0) {
-    const double v_stop = std::sqrt(2.0 * a_max * distance) - a_max * dt_s;
-    const double speed = std::max(0.0, std::min(limits_.max_speed_m_s, v_stop));
-    v_desired = to_goal * (std::min(speed, distance / dt_s) / distance);
+    const double v_stop = std::sqrt(0.25 * dv_max * dv_max + 2.0 * a_max * distance) - 0.5 * dv_max;
+    const double speed = std::min({limits_.max_speed_m_s, v_stop, distance / dt_s});
+    v_desired = to_goal * (speed / distance);
   }
   // Bounded acceleration toward that velocity.
   Eigen::Vector3d dv = v_desired - velocity_;
-  const double dv_max = a_max * dt_s;
   const double dv_norm = dv.norm();
   if (dv_norm > dv_max) dv *= dv_max / dv_norm;
   velocity_ += dv;
-  const Eigen::Vector3d advance = velocity_ * dt_s;
-  if (advance.norm() >= distance && velocity_.norm() <= dv_max) {
-    // Reaches the goal this step with a speed that one step of a_max can cancel: land.
-    position_ = goal_;
-    velocity_.setZero();
-  } else {
-    position_ += advance;
-  }
+  position_ += velocity_ * dt_s;
   return position_;
 }
 

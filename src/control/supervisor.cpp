@@ -250,11 +250,11 @@ TickStatus Supervisor::tick(double t_s) noexcept {
       break;
     case Mode::kLocked:
       record_.O_W_setpoint = O_W_locked_;
-      O_force = impedance_.force(O_W_locked_, record_.O_W, O_v_W, dt, integrate);
+      O_force = impedance_.force(O_W_locked_, Eigen::Vector3d::Zero(), record_.O_W, O_v_W, dt, integrate);
       break;
     case Mode::kAdjustment:
       record_.O_W_setpoint = setpoint_.step(dt);
-      O_force = impedance_.force(record_.O_W_setpoint, record_.O_W, O_v_W, dt, integrate);
+      O_force = impedance_.force(record_.O_W_setpoint, setpoint_.velocity(), record_.O_W, O_v_W, dt, integrate);
       break;
     default:
       break;

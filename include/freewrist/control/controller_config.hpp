@@ -8,7 +8,7 @@
 namespace freewrist {
 
 /// The impedance law at W (Eq. 2 plus damping):
-/// f = k_p e_W + k_i * integral(e_W) - k_d v_W, tau = tau_grav + J_W^T f.
+/// f = k_p e_W + k_i * integral(e_W) + k_d (v_setpoint - v_W), tau = tau_grav + J_W^T f.
 struct WristImpedanceGains {
   double stiffness_n_m = 300.0;        // k_p: low on purpose, soft for the patient
   double integral_gain_n_m_s = 600.0;  // k_i: removes the static error (time scale k_p/k_i = 0.5 s)

@@ -33,10 +33,14 @@ class WristImpedanceLaw {
  public:
   explicit WristImpedanceLaw(const WristImpedanceGains& gains) : gains_(gains) {}
   void reset() noexcept { integral_.setZero(); }
-  /// Force at W, base frame. integrate = false freezes the integral
-  /// (conditional integration while the output saturates).
-  Eigen::Vector3d force(const Eigen::Vector3d& O_W_setpoint, const Eigen::Vector3d& O_W,
-                        const Eigen::Vector3d& O_v_W, double dt_s, bool integrate) noexcept;
+  /// Force at W, base frame: k_p e + k_i int(e) + k_d (v_setpoint - v_W).
+  /// Damping acts on the velocity error, so a moving set-point is followed
+  /// without lag (and without winding the integral up during the move).
+  /// integrate = false freezes the integral (conditional integration while
+  /// the output saturates).
+  Eigen::Vector3d force(const Eigen::Vector3d& O_W_setpoint, const Eigen::Vector3d& O_v_W_setpoint,
+                        const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_v_W, double dt_s,
+                        bool integrate) noexcept;
   const Eigen::Vector3d& integral() const noexcept { return integral_; }
   const WristImpedanceGains& gains() const noexcept { return gains_; }
 
@@ -70,8 +74,10 @@ class SafetyFilter {
   Eigen::Matrix<bool, 3, 1> limited_ = Eigen::Matrix<bool, 3, 1>::Constant(false);
 };
 
-/// A set-point of W that moves to its goal along a straight line with
-/// bounded speed and acceleration, and stops there without overshoot.
+/// A set-point of W that tracks its goal with bounded speed and acceleration:
+/// a straight line for a fixed goal, landing on it (within 0.1 um, then
+/// exactly) with an overshoot below 10 nm. The goal may move during a move
+/// (the open-loop tip law re-evaluates it as J updates).
 class SetpointGenerator {
  public:
   explicit SetpointGenerator(const SetpointLimits& limits) : limits_(limits) {}

@@ -28,8 +28,8 @@ struct SimBackendConfig {
   ApolloModel plant_model;
   /// Largest integration step (semi-implicit Euler, friction solved implicitly).
   double physics_step_s = 1e-3;
-  Eigen::Vector3d viscous_friction_nm_s_rad = Eigen::Vector3d::Constant(0.1);
-  Eigen::Vector3d coulomb_friction_nm = Eigen::Vector3d::Constant(0.1);
+  Eigen::Vector3d viscous_friction_nm_s_rad = Eigen::Vector3d::Constant(0.3);
+  Eigen::Vector3d coulomb_friction_nm = Eigen::Vector3d::Constant(0.05);
   /// Static holding torque of each brake.
   Eigen::Vector3d brake_holding_torque_nm = Eigen::Vector3d(30.0, 40.0, 30.0);
   bool quantize_encoders = true;

@@ -1,0 +1,281 @@
+// The supervisor: modes and transitions, the paper's LOCKED and FREE
+// behaviours on the simulated arm, latched faults, and a torque that is
+// always finite and within limits whatever the inputs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "freewrist/control/supervisor.hpp"
+#include "freewrist/rt/sim_session.hpp"
+
+namespace freewrist {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// A backend whose every reading and failure is scripted by the test.
+class ScriptedBackend final : public JointBackend {
+ public:
+  JointState next;
+  bool fail_read = false, fail_write = false;
+  JointCommand last_command;
+  bool brakes = true;
+  int writes = 0;
+
+  ScriptedBackend() { heal(); }
+  // Back to a good, finite reading and working reads and writes.
+  void heal() {
+    next = JointState{};
+    next.q_active = NominalPose::active_joints_rad();
+    next.q_passive = NominalPose::joints_rad().tail<3>();
+    fail_read = fail_write = false;
+  }
+
+ protected:
+  bool on_configure() override { return true; }
+  bool on_activate() override { return true; }
+  bool on_deactivate() override { brakes = true; return true; }
+  bool on_recover() override { return true; }
+  void on_error() noexcept override { brakes = true; }
+  bool do_read(double t, JointState& s) noexcept override {
+    if (fail_read) return false;
+    s = next;
+    s.stamp_s = t;
+    s.brakes_engaged = brakes;
+    return true;
+  }
+  bool do_write(double, const JointCommand& c) noexcept override {
+    ++writes;
+    last_command = c;
+    return !fail_write;
+  }
+  bool do_set_brakes(bool engaged) noexcept override { brakes = engaged; return true; }
+};
+
+bool within_limits(const Eigen::Vector3d& tau, const ApolloModel& model) {
+  for (int i = 0; i < 3; ++i)
+    if (!std::isfinite(tau(i)) || std::abs(tau(i)) > model.joint_limits[i].torque_max_nm) return false;
+  return true;
+}
+
+TEST(SupervisorModes, TransitionTable) {
+  ScriptedBackend backend;
+  Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
+  EXPECT_EQ(sup.mode(), Mode::kDisabled);
+  EXPECT_EQ(sup.request_mode(Mode::kFree), CommandStatus::kRejectedDisabled);
+  EXPECT_EQ(sup.set_wrist_goal(Eigen::Vector3d::Zero()), CommandStatus::kRejectedDisabled);
+  EXPECT_EQ(sup.tick(0.001), TickStatus::kDisabled);
+  EXPECT_EQ(backend.writes, 0);  // nothing is commanded when disabled
+
+  EXPECT_EQ(sup.enable(0.002), CommandStatus::kAccepted);
+  EXPECT_EQ(sup.mode(), Mode::kLocked);
+  EXPECT_FALSE(backend.brakes);
+  // Preloaded with gravity: the first command is the gravity torque.
+  Kinematics kin{ApolloModel{}};
+  EXPECT_LT((backend.last_command.tau_active - kin.gravity_torque(backend.next.q_active)).norm(), 1e-12);
+
+  for (Mode m : {Mode::kFree, Mode::kAdjustment, Mode::kLocked, Mode::kFree, Mode::kLocked})
+    EXPECT_EQ(sup.request_mode(m), CommandStatus::kAccepted);
+  EXPECT_EQ(sup.request_mode(Mode::kFault), CommandStatus::kRejectedInvalid);
+  EXPECT_EQ(sup.request_mode(Mode::kDisabled), CommandStatus::kRejectedInvalid);
+  EXPECT_EQ(sup.set_wrist_goal(Eigen::Vector3d::Zero()), CommandStatus::kRejectedInvalid);  // only in ADJUSTMENT
+  sup.request_mode(Mode::kAdjustment);
+  EXPECT_EQ(sup.set_wrist_goal(Eigen::Vector3d(kNaN, 0, 0)), CommandStatus::kRejectedInvalid);
+  EXPECT_EQ(sup.disable(), CommandStatus::kAccepted);
+  EXPECT_EQ(sup.mode(), Mode::kDisabled);
+  EXPECT_TRUE(backend.brakes);
+  EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kInactive);
+}
+
+struct FaultCase {
+  const char* name;
+  void (*inject)(ScriptedBackend&);
+  FaultCause expected;
+};
+
+class SupervisorFaults : public ::testing::TestWithParam<FaultCase> {};
+
+TEST_P(SupervisorFaults, LatchSafeOutputAndExplicitRecover) {
+  ScriptedBackend backend;
+  Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
+  ASSERT_EQ(sup.enable(0.0), CommandStatus::kAccepted);
+  for (int k = 1; k <= 5; ++k) ASSERT_NE(sup.tick(k * 1e-3), TickStatus::kFault);
+  GetParam().inject(backend);
+  EXPECT_EQ(sup.tick(6e-3), TickStatus::kFault);
+  EXPECT_EQ(sup.mode(), Mode::kFault);
+  EXPECT_EQ(sup.fault_cause(), GetParam().expected);
+  // The safe output within the same tick: brakes on, zero torque.
+  EXPECT_TRUE(backend.brakes);
+  EXPECT_EQ(sup.last_tick().tau_command, Eigen::Vector3d::Zero());
+  if (backend.lifecycle_state() == LifecycleState::kActive) {
+    EXPECT_EQ(backend.last_command.tau_active, Eigen::Vector3d::Zero());
+  }
+  // Latched: the cause goes away, the fault stays; requests are refused.
+  backend.heal();
+  for (int k = 7; k < 20; ++k) EXPECT_EQ(sup.tick(k * 1e-3), TickStatus::kFault);
+  EXPECT_EQ(sup.request_mode(Mode::kLocked), CommandStatus::kRejectedInFault);
+  EXPECT_EQ(sup.enable(0.02), CommandStatus::kRejectedInFault);
+  // Recover re-checks, then DISABLED; enable again to move.
+  EXPECT_EQ(sup.recover(0.021), CommandStatus::kAccepted);
+  EXPECT_EQ(sup.mode(), Mode::kDisabled);
+  EXPECT_EQ(sup.fault_cause(), FaultCause::kNone);
+  EXPECT_EQ(sup.enable(0.022), CommandStatus::kAccepted);
+  EXPECT_EQ(sup.tick(0.023), TickStatus::kOk);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    EveryCause, SupervisorFaults,
+    ::testing::Values(
+        FaultCase{"read_error", [](ScriptedBackend& b) { b.fail_read = true; }, FaultCause::kBackendReadError},
+        FaultCase{"write_error", [](ScriptedBackend& b) { b.fail_write = true; }, FaultCause::kBackendWriteError},
+        FaultCase{"nan_position", [](ScriptedBackend& b) { b.next.q_active(1) = kNaN; }, FaultCause::kNonFiniteState},
+        FaultCase{"inf_passive", [](ScriptedBackend& b) { b.next.q_passive(2) = kInf; }, FaultCause::kNonFiniteState},
+        FaultCase{"nan_torque", [](ScriptedBackend& b) { b.next.tau_active(0) = kNaN; }, FaultCause::kNonFiniteState}),
+    [](const ::testing::TestParamInfo<FaultCase>& param_info) { return std::string(param_info.param.name); });
+
+TEST(SupervisorFaultsClock, TimeGoingBackwardsLatches) {
+  ScriptedBackend backend;
+  Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
+  sup.enable(0.0);
+  sup.tick(0.001);
+  EXPECT_EQ(sup.tick(0.001), TickStatus::kFault);
+  EXPECT_EQ(sup.fault_cause(), FaultCause::kClockNotMonotonic);
+}
+
+TEST(SupervisorFaultsRecover, RecoverFailsWhileTheStateIsStillBad) {
+  ScriptedBackend backend;
+  Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
+  sup.enable(0.0);
+  backend.next.q_active(0) = kNaN;
+  sup.tick(0.001);
+  ASSERT_EQ(sup.mode(), Mode::kFault);
+  EXPECT_EQ(sup.recover(0.002), CommandStatus::kBackendError);
+  EXPECT_EQ(sup.mode(), Mode::kFault);
+}
+
+TEST(SupervisorHostileInputs, TorqueAlwaysFiniteAndWithinLimits) {
+  // Random hostile joint readings (huge, tiny, alternating): the command is
+  // always finite and within the motor limits, or the supervisor faults.
+  const ApolloModel model;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> exponent(-300, 300), unit(-1, 1);
+  int faults = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    ScriptedBackend backend;
+    Supervisor sup(backend, model, ControllerConfig{});
+    sup.enable(0.0);
+    sup.request_mode(trial % 3 == 0 ? Mode::kFree : (trial % 3 == 1 ? Mode::kLocked : Mode::kAdjustment));
+    if (sup.mode() == Mode::kAdjustment) sup.set_wrist_goal(Eigen::Vector3d::Constant(1e300));
+    for (int k = 1; k <= 50; ++k) {
+      for (int i = 0; i < 3; ++i) backend.next.q_active(i) = unit(rng) * std::pow(10.0, exponent(rng) / 100.0);
+      sup.tick(k * 1e-3);
+      EXPECT_TRUE(within_limits(sup.last_tick().tau_command, model));
+      EXPECT_TRUE(within_limits(backend.last_command.tau_active, model));
+    }
+    faults += sup.mode() == Mode::kFault;
+  }
+  EXPECT_EQ(faults, 0);  // finite readings never need a fault: the filter keeps them safe
+}
+
+// ---- the paper's behaviours on the simulated arm ------------------------------------------
+
+class SupervisorOnSim : public ::testing::Test {
+ protected:
+  SimSession session{SimBackendConfig{}, ApolloModel{}, ControllerConfig{}};
+  void SetUp() override { ASSERT_EQ(session.enable(), CommandStatus::kAccepted); }
+  static double max_deviation(const Trajectory& tr, const Eigen::Vector3d& from) {
+    return (tr.O_W_true.rowwise() - from.transpose()).rowwise().norm().maxCoeff();
+  }
+};
+
+TEST_F(SupervisorOnSim, LockedHoldsItsSetpoint) {
+  const Eigen::Vector3d W0 = session.backend().true_wrist_position();
+  const Trajectory tr = session.run(3000);
+  EXPECT_LT(max_deviation(tr, W0), 1e-5);
+  EXPECT_TRUE((tr.mode.array() == static_cast<int>(Mode::kLocked)).all());
+}
+
+TEST_F(SupervisorOnSim, LockedResistsA5NPushSoftlyAndIntegralRemovesStaticError) {
+  const Eigen::Vector3d W_set = session.supervisor().last_tick().O_W_setpoint;
+  MatrixX3dRowMajor push(1, 3);
+  push << 0.0, 0.0, -5.0;
+  const Trajectory tr = session.run(8000, push);
+  const Eigen::VectorXd error = (tr.O_W_true.rowwise() - W_set.transpose()).rowwise().norm();
+  // Soft: the push moves W by millimetres (k_p = 300 N/m: ~17 mm without integral).
+  EXPECT_GT(error.maxCoeff(), 5e-3);
+  EXPECT_LT(error.maxCoeff(), 20e-3);
+  // While the push stays, the static error returns below 0.1 mm.
+  EXPECT_LT(error.tail(1000).maxCoeff(), 1e-4);
+  // Stable: no oscillation growing at the end.
+  EXPECT_LT(tr.qd_filtered.bottomRows(1000).cwiseAbs().maxCoeff(), 1e-3);
+  EXPECT_TRUE((tr.status.array() != static_cast<int>(TickStatus::kFault)).all());
+}
+
+TEST_F(SupervisorOnSim, FreeNeitherFallsNorDriftsAndYieldsToASmallPush) {
+  ASSERT_EQ(session.supervisor().request_mode(Mode::kFree), CommandStatus::kAccepted);
+  const Eigen::Vector3d W0 = session.backend().true_wrist_position();
+  const Trajectory still = session.run(5000);
+  EXPECT_LT(max_deviation(still, W0), 1e-3);  // < 1 mm over 5 s
+  MatrixX3dRowMajor push(1, 3);
+  push << 0.0, 2.0, 0.0;
+  const Trajectory pushed = session.run(1000, push);
+  const Eigen::Vector3d moved = session.backend().true_wrist_position() - W0;
+  EXPECT_GT(moved.y(), 0.01);  // a 2 N push moves W by centimetres in a second
+}
+
+// FREE is only as good as the gravity model: an error below joint friction
+// holds, a larger one drifts (why a real system identifies its payload).
+double free_drift_with_payload_error(double factor) {
+  SimBackendConfig plant;
+  plant.plant_model.wrist_payload_mass_kg *= factor;
+  SimSession mismatched(plant, ApolloModel{}, ControllerConfig{});
+  EXPECT_EQ(mismatched.enable(), CommandStatus::kAccepted);
+  mismatched.supervisor().request_mode(Mode::kFree);
+  const Eigen::Vector3d W0 = mismatched.backend().true_wrist_position();
+  mismatched.run(5000);
+  return (mismatched.backend().true_wrist_position() - W0).norm();
+}
+
+TEST_F(SupervisorOnSim, FreeWithAModelErrorBelowFrictionDoesNotFall) {
+  // 2 % of 0.6 kg at 0.19 m: 0.022 N m at the shoulder, under its 0.05 N m of friction.
+  EXPECT_LT(free_drift_with_payload_error(1.02), 1e-3);
+  // 20 %: 0.22 N m, more than friction holds.
+  EXPECT_GT(free_drift_with_payload_error(1.20), 1e-2);
+}
+
+TEST_F(SupervisorOnSim, AdjustmentFollowsASmoothSetpointToItsGoal) {
+  ASSERT_EQ(session.supervisor().request_mode(Mode::kAdjustment), CommandStatus::kAccepted);
+  const Eigen::Vector3d W0 = session.backend().true_wrist_position();
+  const Eigen::Vector3d goal = W0 + Eigen::Vector3d(0.0, 0.02, -0.01);
+  ASSERT_EQ(session.supervisor().set_wrist_goal(goal), CommandStatus::kAccepted);
+  const Trajectory tr = session.run(5000);
+  EXPECT_EQ(session.supervisor().setpoint().position(), goal);  // the set-point lands exactly
+  // W follows within the stick band of joint friction, which the slow integral works off.
+  EXPECT_LT((session.backend().true_wrist_position() - goal).norm(), 0.5e-3);
+  // The set-point never jumps: speed bounded by the configured limit.
+  const double dt = session.period_s();
+  double max_speed = 0;
+  for (Eigen::Index k = 1; k < tr.size(); ++k)
+    max_speed = std::max(max_speed, (tr.O_W_setpoint.row(k) - tr.O_W_setpoint.row(k - 1)).norm() / dt);
+  EXPECT_LE(max_speed, ControllerConfig{}.adjustment.max_speed_m_s + 1e-9);
+}
+
+TEST_F(SupervisorOnSim, LockedCapturesWAndResetsTheIntegral) {
+  MatrixX3dRowMajor push(1, 3);
+  push << 0.0, 0.0, -5.0;
+  session.run(3000, push);
+  EXPECT_GT(session.supervisor().impedance().integral().norm(), 0.0);
+  session.supervisor().request_mode(Mode::kFree);
+  session.run(100, push);
+  const Eigen::Vector3d W_at_request = session.supervisor().last_tick().O_W;
+  session.supervisor().request_mode(Mode::kLocked);
+  EXPECT_EQ(session.supervisor().impedance().integral(), Eigen::Vector3d::Zero());
+  session.run(1);
+  EXPECT_EQ(session.supervisor().last_tick().O_W_setpoint, W_at_request);
+}
+
+}  // namespace
+}  // namespace freewrist
