@@ -13,6 +13,7 @@ import sys
 
 COMMAND_MODULES = [
     "freewrist.demo",
+    "freewrist.stability",
 ]
 
 

@@ -1,0 +1,47 @@
+"""ApolloModel from Python: defaults, overrides, validation naming the field."""
+
+import numpy as np
+import pytest
+
+import freewrist as fw
+
+
+def test_default_model_values():
+    m = fw.ApolloModel()
+    assert m.probe_length == pytest.approx(0.25)
+    np.testing.assert_allclose(m.gravity, [0, 0, -9.81])
+    assert m.joint_torque_max[:3].min() > 0 and np.all(m.joint_torque_max[3:] == 0)
+    assert m.link_inertias.shape == (3, 3, 3)
+    m.validate()
+
+
+def test_keyword_overrides_are_validated():
+    m = fw.ApolloModel(wrist_payload_mass=0.8, probe_tip_in_frame6=[0, 0, 0.3])
+    assert m.wrist_payload_mass == 0.8 and m.probe_length == pytest.approx(0.3)
+    with pytest.raises(fw.ConfigError, match="wrist_payload_mass"):
+        fw.ApolloModel(wrist_payload_mass=-1)
+    with pytest.raises(fw.ConfigError, match="probe_tip_in_frame6"):
+        fw.ApolloModel(probe_tip_in_frame6=[0, 0, np.nan])
+    with pytest.raises(fw.ConfigError, match=r"joint_limits\[1\].position_min"):
+        fw.ApolloModel(joint_position_min=[-1, 5, -1, -1, -1, -1])
+    with pytest.raises(TypeError, match="unknown field"):
+        fw.ApolloModel(wrist_mass=1.0)
+    with pytest.raises(ValueError, match="expected shape"):
+        fw.ApolloModel(link_masses=[1.0, 2.0])
+
+
+def test_config_error_is_a_value_error():
+    assert issubclass(fw.ConfigError, ValueError)
+
+
+def test_invalid_model_rejected_by_kinematics():
+    m = fw.ApolloModel()
+    m.link_masses = [1.0, -2.0, 1.0]
+    with pytest.raises(fw.ConfigError, match=r"links\[1\].mass_kg"):
+        fw.Kinematics(m)
+
+
+def test_every_public_name_has_a_docstring():
+    for name in ["ApolloModel", "Kinematics", "SimSession", "Supervisor", "SimBackend", "JointBackend",
+                 "ControllerConfig", "Trajectory"]:
+        assert getattr(fw, name).__doc__ and len(getattr(fw, name).__doc__) > 40, name
