@@ -1,6 +1,7 @@
 #include "common.hpp"
 
 #include "freewrist/hal/joint_backend.hpp"
+#include "freewrist/hal/scripted_backend.hpp"
 
 namespace freewrist {
 namespace bindings {
@@ -53,6 +54,30 @@ when ACTIVE.)doc")
           },
           py::arg("t"), py::arg("tau"), "Send motor torques (3,), N m.")
       .def("set_brakes", &JointBackend::set_brakes, py::arg("engaged"));
+
+  py::class_<ScriptedBackend, JointBackend>(m, "ScriptedBackend", R"doc(
+A backend with no hardware: read() returns the scripted state, write() records
+the command; reads and writes can be made to fail. For dry runs, benchmarks
+and tests.)doc")
+      .def(py::init<>())
+      .def(
+          "script",
+          [](ScriptedBackend& b, const py::object& q_active, const py::object& q_passive, const py::object& qd_active,
+             const py::object& tau_active) {
+            if (!q_active.is_none()) b.scripted_state.q_active = as_vector3(q_active, "q_active");
+            if (!q_passive.is_none()) b.scripted_state.q_passive = as_vector3(q_passive, "q_passive");
+            if (!qd_active.is_none()) b.scripted_state.qd_active = as_vector3(qd_active, "qd_active");
+            if (!tau_active.is_none()) b.scripted_state.tau_active = as_vector3(tau_active, "tau_active");
+          },
+          py::arg("q_active") = py::none(), py::arg("q_passive") = py::none(), py::arg("qd_active") = py::none(),
+          py::arg("tau_active") = py::none(), "Set what the next reads return (None keeps a field). NaN allowed.")
+      .def_readwrite("fail_reads", &ScriptedBackend::fail_reads)
+      .def_readwrite("fail_writes", &ScriptedBackend::fail_writes)
+      .def_property_readonly("scripted_state", [](const ScriptedBackend& b) { return b.scripted_state; })
+      .def_property_readonly("last_command", [](const ScriptedBackend& b) { return b.last_command().tau_active; })
+      .def_property_readonly("brakes_engaged", &ScriptedBackend::brakes_engaged)
+      .def_property_readonly("writes", &ScriptedBackend::writes)
+      .def("heal", &ScriptedBackend::heal, "Back to the nominal state with reads and writes working.");
 }
 
 }  // namespace bindings

@@ -1,6 +1,7 @@
 #include "common.hpp"
 
 #include "freewrist/rt/sim_session.hpp"
+#include "freewrist/rt/tick_timing.hpp"
 
 namespace freewrist {
 namespace bindings {
@@ -55,6 +56,34 @@ controller_config=ControllerConfig(), environment=None (free space)).)doc")
 
 external_force (base frame, N, on the robot at W): None keeps the current one,
 (3,) is constant over the run, (n_ticks, 3) gives one row per tick.)doc");
+
+  py::class_<TimingSummary>(m, "TimingSummary", "Order statistics of tick durations, nanoseconds.")
+      .def_readonly("median_ns", &TimingSummary::median_ns)
+      .def_readonly("p99_ns", &TimingSummary::p99_ns)
+      .def_readonly("p999_ns", &TimingSummary::p999_ns)
+      .def_readonly("max_ns", &TimingSummary::max_ns)
+      .def_readonly("mean_ns", &TimingSummary::mean_ns);
+  m.def(
+      "time_ticks",
+      [](Supervisor& supervisor, long long n_ticks, double t0, double dt) {
+        if (n_ticks < 0) throw py::value_error("n_ticks: must be >= 0");
+        if (!(dt > 0.0)) throw py::value_error("dt: must be > 0");
+        Eigen::VectorXd durations(n_ticks);
+        {
+          py::gil_scoped_release release;
+          time_ticks(supervisor, t0, dt, durations);
+        }
+        return durations;
+      },
+      py::arg("supervisor"), py::arg("n_ticks"), py::arg("t0"), py::arg("dt") = 1e-3,
+      "Run n_ticks ticks at t0 + k dt and return each tick's duration (ns), timed in C++.");
+  m.def(
+      "summarize_durations",
+      [](const py::object& d) {
+        const DoubleArray a = as_double_array(d, "durations");
+        return summarize_durations(Eigen::Map<const Eigen::VectorXd>(a.data(), a.size()));
+      },
+      py::arg("durations"), "Median, p99, p99.9, max and mean of durations (ns).");
 }
 
 }  // namespace bindings

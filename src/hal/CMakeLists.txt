@@ -1,1 +1,1 @@
-target_sources(freewrist PRIVATE joint_backend.cpp)
+target_sources(freewrist PRIVATE joint_backend.cpp scripted_backend.cpp)

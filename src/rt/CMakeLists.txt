@@ -1,1 +1,1 @@
-target_sources(freewrist PRIVATE sim_session.cpp)
+target_sources(freewrist PRIVATE sim_session.cpp tick_timing.cpp)

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "freewrist/control/supervisor.hpp"
+#include "freewrist/hal/scripted_backend.hpp"
 #include "freewrist/rt/sim_session.hpp"
 
 namespace freewrist {
@@ -15,45 +16,6 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-// A backend whose every reading and failure is scripted by the test.
-class ScriptedBackend final : public JointBackend {
- public:
-  JointState next;
-  bool fail_read = false, fail_write = false;
-  JointCommand last_command;
-  bool brakes = true;
-  int writes = 0;
-
-  ScriptedBackend() { heal(); }
-  // Back to a good, finite reading and working reads and writes.
-  void heal() {
-    next = JointState{};
-    next.q_active = NominalPose::active_joints_rad();
-    next.q_passive = NominalPose::joints_rad().tail<3>();
-    fail_read = fail_write = false;
-  }
-
- protected:
-  bool on_configure() override { return true; }
-  bool on_activate() override { return true; }
-  bool on_deactivate() override { brakes = true; return true; }
-  bool on_recover() override { return true; }
-  void on_error() noexcept override { brakes = true; }
-  bool do_read(double t, JointState& s) noexcept override {
-    if (fail_read) return false;
-    s = next;
-    s.stamp_s = t;
-    s.brakes_engaged = brakes;
-    return true;
-  }
-  bool do_write(double, const JointCommand& c) noexcept override {
-    ++writes;
-    last_command = c;
-    return !fail_write;
-  }
-  bool do_set_brakes(bool engaged) noexcept override { brakes = engaged; return true; }
-};
 
 bool within_limits(const Eigen::Vector3d& tau, const ApolloModel& model) {
   for (int i = 0; i < 3; ++i)
@@ -68,14 +30,14 @@ TEST(SupervisorModes, TransitionTable) {
   EXPECT_EQ(sup.request_mode(Mode::kFree), CommandStatus::kRejectedDisabled);
   EXPECT_EQ(sup.set_wrist_goal(Eigen::Vector3d::Zero()), CommandStatus::kRejectedDisabled);
   EXPECT_EQ(sup.tick(0.001), TickStatus::kDisabled);
-  EXPECT_EQ(backend.writes, 0);  // nothing is commanded when disabled
+  EXPECT_EQ(backend.writes(), 0u);  // nothing is commanded when disabled
 
   EXPECT_EQ(sup.enable(0.002), CommandStatus::kAccepted);
   EXPECT_EQ(sup.mode(), Mode::kLocked);
-  EXPECT_FALSE(backend.brakes);
+  EXPECT_FALSE(backend.brakes_engaged());
   // Preloaded with gravity: the first command is the gravity torque.
   Kinematics kin{ApolloModel{}};
-  EXPECT_LT((backend.last_command.tau_active - kin.gravity_torque(backend.next.q_active)).norm(), 1e-12);
+  EXPECT_LT((backend.last_command().tau_active - kin.gravity_torque(backend.scripted_state.q_active)).norm(), 1e-12);
 
   for (Mode m : {Mode::kFree, Mode::kAdjustment, Mode::kLocked, Mode::kFree, Mode::kLocked})
     EXPECT_EQ(sup.request_mode(m), CommandStatus::kAccepted);
@@ -86,7 +48,7 @@ TEST(SupervisorModes, TransitionTable) {
   EXPECT_EQ(sup.set_wrist_goal(Eigen::Vector3d(kNaN, 0, 0)), CommandStatus::kRejectedInvalid);
   EXPECT_EQ(sup.disable(), CommandStatus::kAccepted);
   EXPECT_EQ(sup.mode(), Mode::kDisabled);
-  EXPECT_TRUE(backend.brakes);
+  EXPECT_TRUE(backend.brakes_engaged());
   EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kInactive);
 }
 
@@ -108,10 +70,10 @@ TEST_P(SupervisorFaults, LatchSafeOutputAndExplicitRecover) {
   EXPECT_EQ(sup.mode(), Mode::kFault);
   EXPECT_EQ(sup.fault_cause(), GetParam().expected);
   // The safe output within the same tick: brakes on, zero torque.
-  EXPECT_TRUE(backend.brakes);
+  EXPECT_TRUE(backend.brakes_engaged());
   EXPECT_EQ(sup.last_tick().tau_command, Eigen::Vector3d::Zero());
   if (backend.lifecycle_state() == LifecycleState::kActive) {
-    EXPECT_EQ(backend.last_command.tau_active, Eigen::Vector3d::Zero());
+    EXPECT_EQ(backend.last_command().tau_active, Eigen::Vector3d::Zero());
   }
   // Latched: the cause goes away, the fault stays; requests are refused.
   backend.heal();
@@ -129,11 +91,11 @@ TEST_P(SupervisorFaults, LatchSafeOutputAndExplicitRecover) {
 INSTANTIATE_TEST_SUITE_P(
     EveryCause, SupervisorFaults,
     ::testing::Values(
-        FaultCase{"read_error", [](ScriptedBackend& b) { b.fail_read = true; }, FaultCause::kBackendReadError},
-        FaultCase{"write_error", [](ScriptedBackend& b) { b.fail_write = true; }, FaultCause::kBackendWriteError},
-        FaultCase{"nan_position", [](ScriptedBackend& b) { b.next.q_active(1) = kNaN; }, FaultCause::kNonFiniteState},
-        FaultCase{"inf_passive", [](ScriptedBackend& b) { b.next.q_passive(2) = kInf; }, FaultCause::kNonFiniteState},
-        FaultCase{"nan_torque", [](ScriptedBackend& b) { b.next.tau_active(0) = kNaN; }, FaultCause::kNonFiniteState}),
+        FaultCase{"read_error", [](ScriptedBackend& b) { b.fail_reads = true; }, FaultCause::kBackendReadError},
+        FaultCase{"write_error", [](ScriptedBackend& b) { b.fail_writes = true; }, FaultCause::kBackendWriteError},
+        FaultCase{"nan_position", [](ScriptedBackend& b) { b.scripted_state.q_active(1) = kNaN; }, FaultCause::kNonFiniteState},
+        FaultCase{"inf_passive", [](ScriptedBackend& b) { b.scripted_state.q_passive(2) = kInf; }, FaultCause::kNonFiniteState},
+        FaultCase{"nan_torque", [](ScriptedBackend& b) { b.scripted_state.tau_active(0) = kNaN; }, FaultCause::kNonFiniteState}),
     [](const ::testing::TestParamInfo<FaultCase>& param_info) { return std::string(param_info.param.name); });
 
 TEST(SupervisorFaultsClock, TimeGoingBackwardsLatches) {
@@ -149,7 +111,7 @@ TEST(SupervisorFaultsRecover, RecoverFailsWhileTheStateIsStillBad) {
   ScriptedBackend backend;
   Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
   sup.enable(0.0);
-  backend.next.q_active(0) = kNaN;
+  backend.scripted_state.q_active(0) = kNaN;
   sup.tick(0.001);
   ASSERT_EQ(sup.mode(), Mode::kFault);
   EXPECT_EQ(sup.recover(0.002), CommandStatus::kBackendError);
@@ -170,10 +132,10 @@ TEST(SupervisorHostileInputs, TorqueAlwaysFiniteAndWithinLimits) {
     sup.request_mode(trial % 3 == 0 ? Mode::kFree : (trial % 3 == 1 ? Mode::kLocked : Mode::kAdjustment));
     if (sup.mode() == Mode::kAdjustment) sup.set_wrist_goal(Eigen::Vector3d::Constant(1e300));
     for (int k = 1; k <= 50; ++k) {
-      for (int i = 0; i < 3; ++i) backend.next.q_active(i) = unit(rng) * std::pow(10.0, exponent(rng) / 100.0);
+      for (int i = 0; i < 3; ++i) backend.scripted_state.q_active(i) = unit(rng) * std::pow(10.0, exponent(rng) / 100.0);
       sup.tick(k * 1e-3);
       EXPECT_TRUE(within_limits(sup.last_tick().tau_command, model));
-      EXPECT_TRUE(within_limits(backend.last_command.tau_active, model));
+      EXPECT_TRUE(within_limits(backend.last_command().tau_active, model));
     }
     faults += sup.mode() == Mode::kFault;
   }

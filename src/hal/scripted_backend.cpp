@@ -1,0 +1,47 @@
+#include "freewrist/hal/scripted_backend.hpp"
+
+#include "freewrist/model/apollo_model.hpp"
+
+namespace freewrist {
+
+ScriptedBackend::ScriptedBackend() { heal(); }
+
+void ScriptedBackend::heal() {
+  scripted_state = JointState{};
+  scripted_state.q_active = NominalPose::active_joints_rad();
+  scripted_state.q_passive = NominalPose::joints_rad().tail<3>();
+  fail_reads = false;
+  fail_writes = false;
+}
+
+bool ScriptedBackend::on_deactivate() {
+  brakes_ = true;
+  last_command_.tau_active.setZero();
+  return true;
+}
+
+void ScriptedBackend::on_error() noexcept {
+  brakes_ = true;
+  last_command_.tau_active.setZero();
+}
+
+bool ScriptedBackend::do_read(double t_s, JointState& state) noexcept {
+  if (fail_reads) return false;
+  state = scripted_state;
+  state.stamp_s = t_s;
+  state.brakes_engaged = brakes_;
+  return true;
+}
+
+bool ScriptedBackend::do_write(double, const JointCommand& command) noexcept {
+  ++writes_;
+  last_command_ = command;
+  return !fail_writes;
+}
+
+bool ScriptedBackend::do_set_brakes(bool engaged) noexcept {
+  brakes_ = engaged;
+  return true;
+}
+
+}  // namespace freewrist
