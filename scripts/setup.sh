@@ -17,7 +17,7 @@ DEBIAN_PACKAGES=(
   g++ cmake ninja-build pkg-config
   libeigen3-dev liborocos-kdl-dev libgtest-dev libbenchmark-dev
   valgrind
-  python3-colcon-core python3-colcon-cmake python3-colcon-ros python3-colcon-test-result
+  colcon python3-colcon-core python3-colcon-cmake python3-colcon-ros python3-colcon-test-result
   python3-colcon-library-path python3-colcon-package-selection python3-colcon-parallel-executor
 )
 
@@ -91,7 +91,6 @@ ensure_python_package() {
 ensure_cpp_build() {
   say "C++ build: configuring and building $CMAKE_BUILD"
   cmake -S "$FREEWRIST_ROOT" -B "$CMAKE_BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-    -DFREEWRIST_BUILD_TESTS=ON -DFREEWRIST_BUILD_BENCHMARKS=ON -DFREEWRIST_WARNINGS_AS_ERRORS=ON \
-    -DPython_EXECUTABLE="$VENV/bin/python" >/dev/null
+    -DFREEWRIST_BUILD_TESTS=ON -DFREEWRIST_BUILD_BENCHMARKS=ON -DFREEWRIST_WARNINGS_AS_ERRORS=ON >/dev/null
   cmake --build "$CMAKE_BUILD" -j "$(nproc)"
 }
