@@ -11,7 +11,7 @@ void bind_rt(py::module_& m) {
 One row per tick of a batch run (read-only numpy views; base frame, SI units):
 t, mode, status, fault, q_active, qd_filtered, q_passive, O_W, O_T,
 O_W_setpoint, O_force_at_W, tau_requested, tau_command, and the simulator's
-ground truth O_W_true and O_external_force.)doc")
+ground truth O_W_true, O_T_true and O_external_force.)doc")
       .def_readonly("t", &Trajectory::t_s)
       .def_readonly("mode", &Trajectory::mode)
       .def_readonly("status", &Trajectory::status)
@@ -26,6 +26,7 @@ ground truth O_W_true and O_external_force.)doc")
       .def_readonly("tau_requested", &Trajectory::tau_requested)
       .def_readonly("tau_command", &Trajectory::tau_command)
       .def_readonly("O_W_true", &Trajectory::O_W_true)
+      .def_readonly("O_T_true", &Trajectory::O_T_true)
       .def_readonly("O_external_force", &Trajectory::O_external_force)
       .def("__len__", &Trajectory::size);
 

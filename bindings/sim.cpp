@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "freewrist/sim/environment.hpp"
+#include "freewrist/sim/hand_guide.hpp"
 #include "freewrist/sim/sim_backend.hpp"
 
 namespace freewrist {
@@ -39,6 +40,29 @@ void bind_sim(py::module_& m) {
                                                              as_matrix3(stiffness, "stiffness"));
            }),
            py::arg("axis"), py::arg("rest_point"), py::arg("stiffness"));
+
+  py::class_<HandGrip>(m, "HandGrip", "The clinician's grip on the probe handle: spring (N/m), damper (N s/m), force bound (N).")
+      .def(py::init<>())
+      .def_readwrite("stiffness", &HandGrip::stiffness_n_m)
+      .def_readwrite("damping", &HandGrip::damping_n_s_m)
+      .def_readwrite("max_force", &HandGrip::max_force_n);
+  py::class_<HandGuidedEnvironment, WristEnvironment, std::shared_ptr<HandGuidedEnvironment>>(m, "HandGuidedEnvironment",
+                                                                                              R"doc(
+The clinician's hand pulling W along a planned path (spring + damper, bounded
+force), added to an inner environment (free space or a tissue model). With the
+robot in FREE mode this simulates comanipulation.
+
+HandGuidedEnvironment(inner, path (N, 3) base frame m, start s, period s, grip=HandGrip()).)doc")
+      .def(py::init([](std::shared_ptr<WristEnvironment> inner, const py::object& path, double start, double period,
+                       const HandGrip& grip) {
+             return std::make_shared<HandGuidedEnvironment>(std::move(inner), as_rows3(path, "path"), start, period,
+                                                            grip);
+           }),
+           py::arg("inner"), py::arg("path"), py::arg("start"), py::arg("period"), py::arg("grip") = HandGrip())
+      .def("hand_target", &HandGuidedEnvironment::hand_target, py::arg("t"))
+      .def_property_readonly("last_hand_force", &HandGuidedEnvironment::last_hand_force)
+      .def_property_readonly("path_end", &HandGuidedEnvironment::path_end_s)
+      .def_property_readonly("inner", &HandGuidedEnvironment::inner);
 
   py::class_<SimBackendConfig> config(m, "SimBackendConfig", R"doc(
 The simulated plant: its own ApolloModel (which may differ from the

@@ -10,12 +10,12 @@ void Trajectory::resize(Eigen::Index n) {
   status.resize(n);
   fault.resize(n);
   for (MatrixX3dRowMajor* m : {&q_active, &qd_filtered, &q_passive, &O_W, &O_T, &O_W_setpoint, &O_force_at_W,
-                               &tau_requested, &tau_command, &O_W_true, &O_external_force})
+                               &tau_requested, &tau_command, &O_W_true, &O_T_true, &O_external_force})
     m->resize(n, 3);
 }
 
 void Trajectory::store(Eigen::Index k, const TickRecord& r, const Eigen::Vector3d& W_true,
-                       const Eigen::Vector3d& f_external) noexcept {
+                       const Eigen::Vector3d& T_true, const Eigen::Vector3d& f_external) noexcept {
   t_s(k) = r.t_s;
   mode(k) = static_cast<int>(r.mode);
   status(k) = static_cast<int>(r.status);
@@ -30,6 +30,7 @@ void Trajectory::store(Eigen::Index k, const TickRecord& r, const Eigen::Vector3
   tau_requested.row(k) = r.tau_requested.transpose();
   tau_command.row(k) = r.tau_command.transpose();
   O_W_true.row(k) = W_true.transpose();
+  O_T_true.row(k) = T_true.transpose();
   O_external_force.row(k) = f_external.transpose();
 }
 
@@ -64,7 +65,8 @@ void SimSession::run_into(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3d
     // Time from the tick count, so that long runs do not accumulate rounding.
     t_s_ = static_cast<double>(tick_index_) * dt;
     supervisor_.tick(t_s_);
-    out.store(offset + k, supervisor_.last_tick(), backend_.true_wrist_position(), backend_.external_wrist_force());
+    out.store(offset + k, supervisor_.last_tick(), backend_.true_wrist_position(), backend_.true_tip_position(),
+              backend_.external_wrist_force());
   }
 }
 

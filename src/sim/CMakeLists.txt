@@ -1,1 +1,1 @@
-target_sources(freewrist PRIVATE environment.cpp sim_backend.cpp)
+target_sources(freewrist PRIVATE environment.cpp hand_guide.cpp sim_backend.cpp)

@@ -23,13 +23,13 @@ struct Trajectory {
   MatrixX3dRowMajor q_active, qd_filtered, q_passive;
   MatrixX3dRowMajor O_W, O_T, O_W_setpoint, O_force_at_W;
   MatrixX3dRowMajor tau_requested, tau_command;
-  MatrixX3dRowMajor O_W_true, O_external_force;  // ground truth of the simulator
+  MatrixX3dRowMajor O_W_true, O_T_true, O_external_force;  // ground truth of the simulator
 
   void resize(Eigen::Index n);
   Eigen::Index size() const { return t_s.size(); }
   /// Stores tick k. No allocation (the arrays are presized).
   void store(Eigen::Index k, const TickRecord& record, const Eigen::Vector3d& O_W_true,
-             const Eigen::Vector3d& O_external_force) noexcept;
+             const Eigen::Vector3d& O_T_true, const Eigen::Vector3d& O_external_force) noexcept;
 };
 
 class SimSession {
