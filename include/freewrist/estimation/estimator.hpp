@@ -1,0 +1,208 @@
+// The interface every online estimator of the interaction matrix J follows
+// (v_T = J v_W, DESIGN.md §4), and what they share: the status of one update,
+// the health record, the screening of a sample, the ill-conditioning guard
+// and the safe (clamped) inverse used for targeting.
+//
+// Estimators are maths on samples: Eigen only, no hardware, no control law.
+// Every vector is in the insertion frame (prefix I_: y along the probe axis,
+// x and z lateral; see insertion_frame.hpp), in which the paper gives every J.
+//
+// Real-time contract (DESIGN.md §7, KDL SolverI): constructors and reset(J0)
+// validate and throw ConfigError naming the field; update(), update_absolute(),
+// J(), safe_inverse() and health() never throw and never allocate, and a
+// non-finite input never enters the state. Not thread-safe: one estimator per
+// thread. A controller holds a JacobianEstimator& (or pointer) and can be
+// handed another estimator at run time.
+//
+// Each concrete estimator lives in its own header and source file:
+//   fixed_estimator       constant J (fixed lever arm / fixed RCM baseline)
+//   alam_estimator        Adaptable Lever Arm Model (Eq. 5-7, Algorithm 1)
+//   broyden_estimator     Broyden update (Eq. 10-13, Algorithm 2)
+//   rls_estimator         recursive least squares on the full 3x3, forgetting factor
+//   kalman_estimator      Kalman filter on vec(J), random walk, covariance exposed
+//   leaky_broyden_estimator  Broyden with leakage toward a prior J
+//   fulcrum_estimator     least-squares pivot (trocar) point, lever-arm J
+// See docs/estimation.md for the equations.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+
+#include <Eigen/Core>
+
+namespace freewrist {
+
+/// What one call to update() / update_absolute() did with its sample.
+enum class EstimatorStatus : std::uint8_t {
+  /// The sample was used: J is the new estimate (FixedEstimator: accepted, J constant).
+  kUpdated = 0,
+  /// The sample carries too little information (|dW| < r_eps, or an
+  /// estimator-specific lack of excitation): J keeps its value. Time updates
+  /// that need no sample still run (Kalman prediction, the leak of
+  /// LeakyBroydenEstimator).
+  kSkipped = 1,
+  /// Non-finite input, or a step beyond EstimatorLimits::max_step_m: the
+  /// sample never entered the state; J keeps its value.
+  kRejected = 2,
+  /// The update would have made J non-finite, ill-conditioned or too large
+  /// (EstimatorLimits): the estimator kept its last good J (and covariance).
+  kReverted = 3,
+  /// First absolute sample of a sequence (update_absolute): stored, nothing
+  /// to difference yet; J keeps its value.
+  kPrimed = 4,
+};
+
+const char* to_string(EstimatorStatus status) noexcept;
+
+/// Bounds shared by every estimator, checked at construction (ConfigError).
+struct EstimatorLimits {
+  /// Revert bound. A candidate J is refused (status kReverted) when its
+  /// Frobenius condition number kappa_F = ||J||_F ||J^-1||_F exceeds this.
+  /// kappa_F is cheap (cofactors, no SVD) and brackets the 2-norm one:
+  /// kappa_2 <= kappa_F <= 3 kappa_2. Physical J span kappa_2 ~ 1 (free
+  /// space) to ~250 (pivot 1 mm from the tip of a 0.25 m probe), hence 1e3.
+  double max_condition = 1e3;
+  /// Revert bound on ||J||_F: the largest physical lateral gain is about
+  /// (L - d) / d ~ 50 for a pivot 5 mm in front of W; 1e3 catches run-away
+  /// estimates long before overflow.
+  double max_norm = 1e3;
+  /// |dW| or |dT| beyond this per sample (10 ms) is not a motion of the
+  /// probe but a glitch (encoder wrap, tracking loss, 1e300): kRejected.
+  /// 0.1 m per 10 ms is 10 m/s, 50 times the robot's set-point speed limit.
+  double max_step_m = 0.1;
+
+  /// Throws ConfigError("<owner>.limits.<field>: ...") for an invalid field.
+  void validate(const char* owner) const;
+};
+
+/// Health record of an estimator (cheap to query, no allocation).
+struct EstimatorHealth {
+  std::uint64_t updates_applied = 0;  // kUpdated
+  std::uint64_t skipped = 0;          // kSkipped
+  std::uint64_t rejected = 0;         // kRejected
+  std::uint64_t reverted = 0;         // kReverted
+  std::uint64_t primed = 0;           // kPrimed
+  /// 2-norm condition number of the current J (computed when queried).
+  double condition_number = 0.0;
+  /// |dT - J_{k-1} dW| of the last screened sample (the a-priori error of
+  /// the estimate, what a controller would have suffered), metres; NaN
+  /// before the first finite sample.
+  double last_innovation_m = 0.0;
+  /// Status of the last call (kPrimed before any).
+  EstimatorStatus last_status = EstimatorStatus::kPrimed;
+};
+
+/// Smallest singular value the safe inverse lets through (see safe_inverse()).
+/// 0.05 caps the targeting gain ||J^-1|| at 20: a lateral J of -(L-d)/d below
+/// 0.05 means a pivot within 12 mm of the tip of a 0.25 m probe, where a
+/// 1 mm tip correction would already ask for more than 2 cm at W.
+inline constexpr double kSafeInverseMinSingularValue = 0.05;
+
+/// Inverse of J with its singular values clamped from below: V diag(1 /
+/// max(s_i, min_singular_value)) U^T. Equal to J^-1 when every s_i >=
+/// min_singular_value; otherwise ||result||_2 = 1 / min_singular_value. A
+/// non-finite J or min_singular_value <= 0 gives the zero matrix (no motion).
+Eigen::Matrix3d clamped_inverse(const Eigen::Matrix3d& J,
+                                double min_singular_value = kSafeInverseMinSingularValue) noexcept;
+
+/// Frobenius condition number ||J||_F ||J^-1||_F (+inf when singular or non-finite).
+double frobenius_condition_number(const Eigen::Matrix3d& J) noexcept;
+
+class JacobianEstimator {
+ public:
+  virtual ~JacobianEstimator() = default;
+
+  /// Short identifier ("broyden", "alam", ...), as used by `freewrist replay`.
+  virtual const char* name() const noexcept = 0;
+
+  /// One 10 ms step: I_dW = W_k - W_{k-1}, I_dT = T_k - T_{k-1} (metres,
+  /// insertion frame). Never throws, never allocates.
+  virtual EstimatorStatus update(const Eigen::Vector3d& I_dW, const Eigen::Vector3d& I_dT) noexcept = 0;
+
+  /// One 10 ms step from absolute samples: differences against the previous
+  /// finite sample and calls update(). The first call of a sequence only
+  /// stores the sample (kPrimed). A non-finite sample is rejected and not
+  /// stored; a finite one always becomes the new reference, even when its
+  /// step is rejected as a glitch (so one jump does not lock the estimator).
+  /// Do not mix update() and update_absolute() in one sequence without
+  /// begin_sequence(): update() does not advance the stored sample (except
+  /// in FulcrumEstimator, which tracks the absolute pose).
+  virtual EstimatorStatus update_absolute(const Eigen::Vector3d& I_W, const Eigen::Vector3d& I_T) noexcept;
+
+  /// Forget the stored absolute sample: the next update_absolute() primes.
+  /// J and the learned state are kept.
+  void begin_sequence() noexcept { has_sample_ = false; }
+
+  /// Back to the construction state: J = J0, counters, windows and
+  /// covariances cleared, no stored sample.
+  void reset() noexcept;
+  /// Same with a new J0 (validated like at construction: throws ConfigError).
+  void reset(const Eigen::Matrix3d& J0);
+
+  /// The current estimate (insertion frame).
+  const Eigen::Matrix3d& J() const noexcept { return J_; }
+  /// The J the estimator started from (and returns to on reset()).
+  const Eigen::Matrix3d& J0() const noexcept { return J0_; }
+  /// clamped_inverse(J(), min_singular_value): the inverse for targeting.
+  Eigen::Matrix3d safe_inverse(double min_singular_value = kSafeInverseMinSingularValue) const noexcept;
+  EstimatorHealth health() const noexcept;
+
+  double r_eps() const noexcept { return r_eps_; }
+  const EstimatorLimits& limits() const noexcept { return limits_; }
+  bool has_sample() const noexcept { return has_sample_; }
+  const Eigen::Vector3d& last_W() const noexcept { return sample_W_; }
+  const Eigen::Vector3d& last_T() const noexcept { return sample_T_; }
+
+  /// A copy of this estimator in its current state (allocates: not for the loop).
+  virtual std::unique_ptr<JacobianEstimator> clone() const = 0;
+
+ protected:
+  /// Validates J0, r_eps and limits; throws ConfigError("<owner>.<field>: ...").
+  JacobianEstimator(const char* owner, const Eigen::Matrix3d& J0, double r_eps, const EstimatorLimits& limits);
+  // Copies through clone() only (no slicing through the interface).
+  JacobianEstimator(const JacobianEstimator&) = default;
+  JacobianEstimator& operator=(const JacobianEstimator&) = default;
+
+  /// Screens a sample. Returns the final status (already counted) when the
+  /// sample must not be used: kRejected (non-finite, beyond max_step_m) or
+  /// kSkipped (|dW| < r_eps). Otherwise returns nothing and the sample is
+  /// usable. Records the a-priori innovation_ = dT - J dW of finite samples.
+  std::optional<EstimatorStatus> screen(const Eigen::Vector3d& dW, const Eigen::Vector3d& dT) noexcept;
+  /// True when the candidate may become J: finite, kappa_F <= max_condition,
+  /// ||J||_F <= max_norm.
+  bool acceptable(const Eigen::Matrix3d& candidate) const noexcept;
+  /// Makes candidate the new J (kUpdated) if acceptable(), else keeps the
+  /// last good J (kReverted). Counts the status.
+  EstimatorStatus commit(const Eigen::Matrix3d& candidate) noexcept;
+  /// Counts a status and returns it.
+  EstimatorStatus finish(EstimatorStatus status) noexcept;
+  /// Clears the estimator-specific state (windows, covariances) on reset().
+  virtual void reset_state() noexcept {}
+  /// Extra validation of J0 for structured estimators (ALAM); throws ConfigError.
+  virtual void validate_J0(const Eigen::Matrix3d& /*J0*/) const {}
+
+  const char* owner_;
+  Eigen::Matrix3d J_;
+  Eigen::Matrix3d J0_;
+  double r_eps_;
+  EstimatorLimits limits_;
+  /// dT - J dW of the last screened finite sample (a priori).
+  Eigen::Vector3d innovation_ = Eigen::Vector3d::Zero();
+  double last_innovation_norm_;
+  EstimatorHealth counts_;  // the counters part of health()
+  Eigen::Vector3d sample_W_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sample_T_ = Eigen::Vector3d::Zero();
+  bool has_sample_ = false;
+
+ private:
+  void validate_matrix(const Eigen::Matrix3d& J0, const char* field) const;
+};
+
+namespace estimation_detail {
+/// Throws ConfigError("<owner>.<field>: <reason>") unless ok (configuration time only).
+void require(bool ok, const char* owner, const char* field, const char* reason);
+bool positive_finite(double value) noexcept;
+}  // namespace estimation_detail
+
+}  // namespace freewrist
