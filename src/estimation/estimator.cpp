@@ -57,12 +57,10 @@ const char* to_string(EstimatorStatus status) noexcept {
   return "UNKNOWN";
 }
 
-void EstimatorLimits::validate(const char* owner) const {
-  const std::string prefix = std::string(owner) + ".limits";
-  require(positive_finite(max_condition) && max_condition > 1.0, prefix.c_str(), "max_condition",
-          "must be finite and > 1");
-  require(positive_finite(max_norm), prefix.c_str(), "max_norm", "must be finite and > 0");
-  require(positive_finite(max_step_m), prefix.c_str(), "max_step_m", "must be finite and > 0");
+void EstimatorLimits::validate(const char* prefix) const {
+  require(positive_finite(max_condition) && max_condition > 1.0, prefix, "max_condition", "must be finite and > 1");
+  require(positive_finite(max_norm), prefix, "max_norm", "must be finite and > 0");
+  require(positive_finite(max_step_m), prefix, "max_step_m", "must be finite and > 0");
 }
 
 double frobenius_condition_number(const Eigen::Matrix3d& J) noexcept {
@@ -94,7 +92,7 @@ Eigen::Matrix3d clamped_inverse(const Eigen::Matrix3d& J, double min_singular_va
 JacobianEstimator::JacobianEstimator(const char* owner, const Eigen::Matrix3d& J0, double r_eps,
                                      const EstimatorLimits& limits)
     : owner_(owner), J_(J0), J0_(J0), r_eps_(r_eps), limits_(limits), last_innovation_norm_(kNaN) {
-  limits_.validate(owner_);
+  limits_.validate((std::string(owner_) + ".limits").c_str());
   require(positive_finite(r_eps_), owner_, "r_eps", "must be finite and > 0 (metres per 10 ms sample)");
   require(r_eps_ < limits_.max_step_m, owner_, "r_eps", "must be below limits.max_step_m");
   validate_matrix(J0, "J0");

@@ -72,8 +72,9 @@ struct EstimatorLimits {
   /// 0.1 m per 10 ms is 10 m/s, 50 times the robot's set-point speed limit.
   double max_step_m = 0.1;
 
-  /// Throws ConfigError("<owner>.limits.<field>: ...") for an invalid field.
-  void validate(const char* owner) const;
+  /// Throws ConfigError("<prefix>.<field>: ...") for an invalid field (an
+  /// estimator passes "<Owner>.limits").
+  void validate(const char* prefix) const;
 };
 
 /// Health record of an estimator (cheap to query, no allocation).
