@@ -14,6 +14,7 @@ import sys
 COMMAND_MODULES = [
     "freewrist.demo",
     "freewrist.stability",
+    "freewrist.replay",
 ]
 
 
