@@ -111,6 +111,15 @@ std::vector<NamedModel> all_models() {
                       env->add_point_contact(cervix(300.0, 0.002, 2e4));  // 2 mm: engaged by the test poses
                       return env;
                     }});
+  models.push_back({"ring_in_its_end_fade", [] {
+                      // A ring 3 mm before the tip: the test poses put its contact
+                      // inside the fade (and one of them beyond the tip).
+                      auto env = make_env();
+                      env->add_ring(ring("introitus", 0.20, lateral(800, 400, 10.0)));
+                      env->add_ring(ring("deep", 0.247, lateral(900, 300, -25.0)));
+                      env->add_point_contact(cervix(300.0));
+                      return env;
+                    }});
   models.push_back({"ring_with_probe_weight", [] {
                       auto env = make_env();
                       env->add_ring(ring("ring", 0.20, lateral(500, 500)));
@@ -191,6 +200,29 @@ TEST(TissueSpringLaw, GradientAndHessianMatchFiniteDifferences) {
   Eigen::Matrix3d H;
   SpringLaw(foam, "foam").evaluate(Eigen::Vector3d(0.008, 0, 0), E, g, H);
   EXPECT_NEAR(g.x() / 0.008, 800.0, 1e-9);
+}
+
+TEST(TissueRing, ContactWindowIsSmoothAndFadesOnlyNearTheEnds) {
+  double w, dw, d2w;
+  RingElement::window(0.2, kL, 0.005, w, dw, d2w);
+  EXPECT_EQ(w, 1.0);
+  EXPECT_EQ(dw, 0.0);
+  RingElement::window(0.26, kL, 0.005, w, dw, d2w);
+  EXPECT_EQ(w, 0.0);
+  RingElement::window(0.0025, kL, 0.005, w, dw, d2w);
+  EXPECT_NEAR(w, 0.5, 1e-15);
+  for (const double s : {0.001, 0.0031, 0.2461, 0.2488}) {
+    const double h = 1e-8;
+    double wp, dwp, d2wp, wm, dwm, d2wm;
+    RingElement::window(s, kL, 0.005, w, dw, d2w);
+    RingElement::window(s + h, kL, 0.005, wp, dwp, d2wp);
+    RingElement::window(s - h, kL, 0.005, wm, dwm, d2wm);
+    EXPECT_NEAR((wp - wm) / (2 * h), dw, 1e-5 * (1 + std::abs(dw)));
+    EXPECT_NEAR((dwp - dwm) / (2 * h), d2w, 1e-4 * (1 + std::abs(d2w)));
+  }
+  RingConfig bad = ring("wall", 0.2, lateral(5, 5));
+  bad.end_fade_m = 0.0;
+  EXPECT_THROW(RingElement{bad}, ConfigError);
 }
 
 double energy_at(TissueEnvironment& env, const Eigen::Vector3d& W, const Eigen::Vector3d& u) {

@@ -172,7 +172,10 @@ void Anchor::commit(const Eigen::Vector3d& O_contact_point) noexcept {
 
 RingElement::RingElement(const RingConfig& config)
     : config_(config), law_(config.law, "ring '" + config.name + "'.law"), anchor_() {
-  config_.anchor.validate("ring '" + config_.name + "'.anchor");
+  const std::string field = "ring '" + config_.name + "'";
+  config_.anchor.validate(field + ".anchor");
+  if (!std::isfinite(config_.end_fade_m) || !(config_.end_fade_m > 0.0))
+    fail(field, "end_fade_m", "must be finite and > 0 (got " + number(config_.end_fade_m) + ")");
   config_.law = law_.config();
   anchor_ = Anchor(config_.anchor);
   contact_point_ = config_.anchor.rest_point_m;
@@ -183,44 +186,66 @@ double RingElement::contact_arc_length(const ProbePose& pose, const Eigen::Vecto
   return std::max(0.0, std::min(pose.length_m, s));
 }
 
+namespace {
+// Quintic smoothstep S(x) (0 below 0, 1 above 1, C2) and its derivatives.
+void smoothstep(double x, double& S, double& dS, double& d2S) noexcept {
+  if (x <= 0.0) {
+    S = dS = d2S = 0.0;
+  } else if (x >= 1.0) {
+    S = 1.0;
+    dS = d2S = 0.0;
+  } else {
+    const double y = 1.0 - x;
+    S = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+    dS = 30.0 * x * x * y * y;
+    d2S = 60.0 * x * y * (1.0 - 2.0 * x);
+  }
+}
+}  // namespace
+
+void RingElement::window(double s_m, double length_m, double fade_m, double& w, double& dw, double& d2w) noexcept {
+  double Sa, dSa, d2Sa, Sb, dSb, d2Sb;
+  smoothstep(s_m / fade_m, Sa, dSa, d2Sa);
+  smoothstep((length_m - s_m) / fade_m, Sb, dSb, d2Sb);
+  const double inv = 1.0 / fade_m;
+  w = Sa * Sb;
+  dw = inv * (dSa * Sb - Sa * dSb);
+  d2w = inv * inv * (d2Sa * Sb - 2.0 * dSa * dSb + Sa * d2Sb);
+}
+
 bool RingElement::add_terms(const ProbePose& pose, ProbeTerms& terms) noexcept {
   const Eigen::Vector3d& u = pose.O_axis;
   const Eigen::Vector3d r = anchor_.rest_point() - pose.O_W;
-  const double s_free = r.dot(u);
-  const bool interior = s_free > 0.0 && s_free < pose.length_m;
-  const double s = interior ? s_free : (s_free <= 0.0 ? 0.0 : pose.length_m);
-  const Eigen::Vector3d delta = s * u - r;  // P(s) - A
-  double energy;
+  const double s = r.dot(u);  // the closest point of the probe's line
+  double w, dw, d2w;
+  window(s, pose.length_m, config_.end_fade_m, w, dw, d2w);
+  if (w == 0.0) return true;  // the ring does not touch the probe
+  const Eigen::Vector3d delta = s * u - r;  // P(s) - A, orthogonal to u
+  double E0;
   Eigen::Vector3d g;
   Eigen::Matrix3d H;
-  law_.evaluate(delta, energy, g, H);
-  if (!std::isfinite(energy)) return false;
-  terms.energy_j += energy;
-  terms.normal_force_n += g.norm();
-  if (interior) {
-    // delta = (r.u) u - r: d(delta)/du = u r' + s I, d(delta)/dW = I - u u'.
-    Eigen::Matrix3d J = u * r.transpose();
-    J.diagonal().array() += s;
-    terms.grad_axis += J.transpose() * g;
-    terms.hess_axis += J.transpose() * H * J + r * g.transpose() + g * r.transpose();
-    terms.grad_wrist += g - u * u.dot(g);
-  } else {
-    // The rest point is behind W or beyond the tip: the contact is an end of the shaft.
-    terms.grad_axis += s * g;
-    terms.hess_axis += (s * s) * H;
-    terms.grad_wrist += g;
-  }
+  law_.evaluate(delta, E0, g, H);
+  if (!std::isfinite(E0)) return false;
+  // delta = (r.u) u - r: d(delta)/du = u r' + s I, d(delta)/dW = I - u u';
+  // ds/du = r, ds/dW = -u.
+  Eigen::Matrix3d J = u * r.transpose();
+  J.diagonal().array() += s;
+  const Eigen::Vector3d grad_u0 = J.transpose() * g;
+  terms.energy_j += w * E0;
+  terms.normal_force_n += w * g.norm();
+  terms.grad_axis += w * grad_u0 + (E0 * dw) * r;
+  terms.hess_axis += w * (J.transpose() * H * J + r * g.transpose() + g * r.transpose());
+  if (dw != 0.0 || d2w != 0.0)
+    terms.hess_axis += dw * (r * grad_u0.transpose() + grad_u0 * r.transpose()) + (E0 * d2w) * (r * r.transpose());
+  terms.grad_wrist += w * (g - u * u.dot(g)) - (E0 * dw) * u;
   return true;
 }
 
 void RingElement::commit(const ProbePose& pose) noexcept {
-  const double s = contact_arc_length(pose, anchor_.rest_point());
-  contact_point_ = pose.point(s);
-  double energy;
-  Eigen::Vector3d g;
-  Eigen::Matrix3d H;
-  law_.evaluate(contact_point_ - anchor_.rest_point(), energy, g, H);
-  contact_force_ = -g;
+  contact_point_ = pose.point(contact_arc_length(pose, anchor_.rest_point()));
+  ProbeTerms t;
+  add_terms(pose, t);
+  contact_force_ = -t.grad_wrist;
   anchor_.commit(contact_point_);
 }
 

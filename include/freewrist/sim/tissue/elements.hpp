@@ -2,7 +2,11 @@
 //
 // - RingElement: an elastic orifice or canal-wall ring. Rest point A, stiffness
 //   K (3x3), acting on the shaft point closest to A (the shaft slides through
-//   the ring without friction: the contact point follows the probe).
+//   the ring without friction: the contact point follows the probe). When the
+//   closest point nears an end of the probe (the tip withdrawn through the
+//   ring) the contact fades out smoothly over end_fade_m, so that the energy
+//   stays twice differentiable (a clamped contact point has a kink in its
+//   gradient for an anisotropic K, which stalls Newton).
 // - PointContactElement: a spring between a fixed point of the probe (by
 //   default the tip T, e.g. the cervix) and a rest point C, with an optional
 //   stiff barrier beyond a radius (the tip's anatomical mobility).
@@ -124,6 +128,10 @@ struct RingConfig {
   std::string name = "ring";
   AnchorConfig anchor;
   SpringLawConfig law;
+  /// The contact fades out (quintic smoothstep) when the closest shaft point
+  /// is within this distance of W or of the tip: E = w(s) E_law(delta),
+  /// w = S(s / l) S((L - s) / l). Must be > 0.
+  double end_fade_m = 0.005;
 };
 
 class RingElement final : public TissueElement {
@@ -139,7 +147,10 @@ class RingElement final : public TissueElement {
   const Anchor& anchor() const { return anchor_; }
   /// Arc length of the shaft point closest to the rest point, clamped to [0, L].
   static double contact_arc_length(const ProbePose& pose, const Eigen::Vector3d& O_rest) noexcept;
-  /// The last committed contact point, and the force it put on the probe.
+  /// The contact window w(s) and its first two derivatives (fade length l).
+  static void window(double s_m, double length_m, double fade_m, double& w, double& dw, double& d2w) noexcept;
+  /// The last committed contact point, and the force it put on the probe
+  /// (-dE/dW of this element).
   const Eigen::Vector3d& contact_point() const { return contact_point_; }
   const Eigen::Vector3d& contact_force_on_probe() const { return contact_force_; }
 
