@@ -106,8 +106,8 @@ std::shared_ptr<WristEnvironment> vagina() {
   config.friction.normal_coefficient = 0.05;
   auto env = std::make_shared<TissueEnvironment>(config);
   const Eigen::Vector3d breathing = f.vector(0.0, 0.001, 0.0015);
-  env->add_ring(ring("introitus", f.point(0, 0, 0), f.stiffness(800, 0, 500, 10), 30.0, 0.6, 0.02, 0.2 * breathing));
-  env->add_ring(ring("mid_canal", f.point(0, 0.025, 0), f.stiffness(400, 0, 250, 10), 30.0, 0.6, 0.02,
+  env->add_ring(ring("introitus", f.point(0, 0, 0), f.stiffness(900, 0, 300, 20), 30.0, 0.6, 0.02, 0.2 * breathing));
+  env->add_ring(ring("mid_canal", f.point(0, 0.025, 0), f.stiffness(500, 0, 200, -15), 30.0, 0.6, 0.02,
                      0.5 * breathing));
   PointContactConfig cervix;
   cervix.name = "cervix";

@@ -14,7 +14,7 @@
 namespace freewrist {
 namespace {
 
-// A vaginal canal at the nominal pose, as scenarios/data/vagina.toml builds it
+// A vaginal canal at the nominal pose, like scenarios/data/vagina.toml
 // (patient frame: origin 0.2 m from W along the probe, y_P = the probe axis
 // = base x, z_P = base z, x_P = -base y).
 struct Canal {
