@@ -70,6 +70,14 @@ py::array map_rows3(const py::object& value, const char* name, F f) {
   return py::cast(out);
 }
 
+/// An (N, 3) float64 C-contiguous array (no copy when the input already is one).
+DoubleArray rows3_array(const py::object& value, const char* name) {
+  DoubleArray array = as_double_array(value, name);
+  if (array.ndim() != 2 || array.shape(1) != 3)
+    throw py::value_error(std::string(name) + ": expected shape (N, 3), got " + shape_string(array));
+  return array;
+}
+
 EstimatorLimits limits_or_default(const py::object& limits) {
   return limits.is_none() ? EstimatorLimits{} : limits.cast<EstimatorLimits>();
 }
@@ -506,11 +514,14 @@ statistics, statistics_apriori: ReconstructionStatistics of |error|.)doc")
   m.def(
       "reconstruct",
       [](JacobianEstimator& estimator, const py::object& W, const py::object& T, bool reset) {
-        const MatrixX3dRowMajor I_W = as_rows3(W, "W");
-        const MatrixX3dRowMajor I_T = as_rows3(T, "T");
-        if (I_W.rows() != I_T.rows())
-          throw py::value_error("T: expected shape (" + std::to_string(I_W.rows()) + ", 3) like W, got (" +
-                                std::to_string(I_T.rows()) + ", 3)");
+        // Zero-copy views of C-contiguous float64 input (other input is converted once).
+        const DoubleArray W_array = rows3_array(W, "W");
+        const DoubleArray T_array = rows3_array(T, "T");
+        if (W_array.shape(0) != T_array.shape(0))
+          throw py::value_error("T: expected shape (" + std::to_string(W_array.shape(0)) + ", 3) like W, got " +
+                                shape_string(T_array));
+        const Eigen::Map<const MatrixX3dRowMajor> I_W(W_array.data(), W_array.shape(0), 3);
+        const Eigen::Map<const MatrixX3dRowMajor> I_T(T_array.data(), T_array.shape(0), 3);
         auto out = std::make_unique<PyReconstruction>();
         out->estimator_name = estimator.name();
         {

@@ -28,21 +28,7 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-// Cofactor matrix: C(i, j) = (-1)^(i+j) minor(i, j); J^-1 = C^T / det(J).
-inline Eigen::Matrix3d cofactors(const Eigen::Matrix3d& a) noexcept {
-  Eigen::Matrix3d c;
-  c(0, 0) = a(1, 1) * a(2, 2) - a(1, 2) * a(2, 1);
-  c(0, 1) = a(1, 2) * a(2, 0) - a(1, 0) * a(2, 2);
-  c(0, 2) = a(1, 0) * a(2, 1) - a(1, 1) * a(2, 0);
-  c(1, 0) = a(0, 2) * a(2, 1) - a(0, 1) * a(2, 2);
-  c(1, 1) = a(0, 0) * a(2, 2) - a(0, 2) * a(2, 0);
-  c(1, 2) = a(0, 1) * a(2, 0) - a(0, 0) * a(2, 1);
-  c(2, 0) = a(0, 1) * a(1, 2) - a(0, 2) * a(1, 1);
-  c(2, 1) = a(0, 2) * a(1, 0) - a(0, 0) * a(1, 2);
-  c(2, 2) = a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0);
-  return c;
-}
+using estimation_detail::cofactors;
 
 }  // namespace
 
@@ -91,7 +77,7 @@ Eigen::Matrix3d clamped_inverse(const Eigen::Matrix3d& J, double min_singular_va
 
 JacobianEstimator::JacobianEstimator(const char* owner, const Eigen::Matrix3d& J0, double r_eps,
                                      const EstimatorLimits& limits)
-    : owner_(owner), J_(J0), J0_(J0), r_eps_(r_eps), limits_(limits), last_innovation_norm_(kNaN) {
+    : owner_(owner), J_(J0), J0_(J0), r_eps_(r_eps), limits_(limits) {
   limits_.validate((std::string(owner_) + ".limits").c_str());
   require(positive_finite(r_eps_), owner_, "r_eps", "must be finite and > 0 (metres per 10 ms sample)");
   require(r_eps_ < limits_.max_step_m, owner_, "r_eps", "must be below limits.max_step_m");
@@ -101,8 +87,8 @@ JacobianEstimator::JacobianEstimator(const char* owner, const Eigen::Matrix3d& J
 void JacobianEstimator::validate_matrix(const Eigen::Matrix3d& J0, const char* field) const {
   require(J0.allFinite(), owner_, field, "must be finite");
   require(J0.norm() <= limits_.max_norm, owner_, field, "||J0||_F exceeds limits.max_norm");
-  const double kappa = frobenius_condition_number(J0);
-  if (!(kappa <= limits_.max_condition)) {
+  if (!acceptable(J0)) {
+    const double kappa = frobenius_condition_number(J0);
     const std::string reason = std::string("singular or ill-conditioned (Frobenius condition number ") +
                                std::to_string(kappa) + " > limits.max_condition " +
                                std::to_string(limits_.max_condition) + ")";
@@ -113,7 +99,7 @@ void JacobianEstimator::validate_matrix(const Eigen::Matrix3d& J0, const char* f
 void JacobianEstimator::reset() noexcept {
   J_ = J0_;
   innovation_.setZero();
-  last_innovation_norm_ = kNaN;
+  has_innovation_ = false;
   counts_ = EstimatorHealth{};
   sample_W_.setZero();
   sample_T_.setZero();
@@ -135,7 +121,7 @@ Eigen::Matrix3d JacobianEstimator::safe_inverse(double min_singular_value) const
 EstimatorHealth JacobianEstimator::health() const noexcept {
   EstimatorHealth h = counts_;
   h.condition_number = linalg::condition_number(J_);
-  h.last_innovation_m = last_innovation_norm_;
+  h.last_innovation_m = has_innovation_ ? innovation_.norm() : kNaN;
   return h;
 }
 
@@ -152,48 +138,6 @@ EstimatorStatus JacobianEstimator::update_absolute(const Eigen::Vector3d& I_W, c
   sample_W_ = I_W;
   sample_T_ = I_T;
   return update(dW, dT);
-}
-
-std::optional<EstimatorStatus> JacobianEstimator::screen(const Eigen::Vector3d& dW, const Eigen::Vector3d& dT) noexcept {
-  if (!dW.allFinite() || !dT.allFinite()) return finish(EstimatorStatus::kRejected);
-  const double max_step_sq = limits_.max_step_m * limits_.max_step_m;
-  // A squared norm of 1e300 overflows to +inf, which is > max_step_sq: rejected.
-  if (!(dW.squaredNorm() <= max_step_sq) || !(dT.squaredNorm() <= max_step_sq))
-    return finish(EstimatorStatus::kRejected);
-  innovation_ = dT - J_ * dW;
-  last_innovation_norm_ = innovation_.norm();
-  if (dW.norm() < r_eps_) return finish(EstimatorStatus::kSkipped);
-  return std::nullopt;
-}
-
-bool JacobianEstimator::acceptable(const Eigen::Matrix3d& candidate) const noexcept {
-  if (!candidate.allFinite()) return false;
-  const double norm = candidate.norm();
-  if (!(norm <= limits_.max_norm)) return false;
-  const Eigen::Matrix3d c = cofactors(candidate);
-  const double det = candidate.row(0).dot(c.row(0));
-  // kappa_F = ||J||_F ||C||_F / |det| <= max_condition, without dividing
-  // (det != 0 first: a rank-1 or zero J has C = 0 and would pass 0 <= 0).
-  const double abs_det = std::abs(det);
-  return abs_det > 0.0 && norm * c.norm() <= limits_.max_condition * abs_det;
-}
-
-EstimatorStatus JacobianEstimator::commit(const Eigen::Matrix3d& candidate) noexcept {
-  if (!acceptable(candidate)) return finish(EstimatorStatus::kReverted);
-  J_ = candidate;
-  return finish(EstimatorStatus::kUpdated);
-}
-
-EstimatorStatus JacobianEstimator::finish(EstimatorStatus status) noexcept {
-  switch (status) {
-    case EstimatorStatus::kUpdated: ++counts_.updates_applied; break;
-    case EstimatorStatus::kSkipped: ++counts_.skipped; break;
-    case EstimatorStatus::kRejected: ++counts_.rejected; break;
-    case EstimatorStatus::kReverted: ++counts_.reverted; break;
-    case EstimatorStatus::kPrimed: ++counts_.primed; break;
-  }
-  counts_.last_status = status;
-  return status;
 }
 
 }  // namespace freewrist

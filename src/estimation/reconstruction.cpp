@@ -16,6 +16,60 @@ void require_finite_rows(const Eigen::Ref<const MatrixX3dRowMajor>& rows, const 
       throw ConfigError(std::string("reconstruct.") + name + ": row " + std::to_string(k) + " is not finite");
 }
 
+/// One-pass statistics of a sequence of norms, without a serial division per
+/// sample: norms are buffered in blocks; each block gets an exact two-pass
+/// mean and sum of squared deviations (in cache), and blocks are merged with
+/// Chan's formula. No cancellation, and no second pass over the big arrays.
+class NormStatistics {
+ public:
+  void add(double norm) noexcept {
+    block_[fill_++] = norm;
+    if (fill_ == kBlock) flush();
+  }
+  ReconstructionStatistics result() noexcept {
+    flush();
+    ReconstructionStatistics s;
+    s.count = n_;
+    if (n_ == 0) return s;
+    const double n = static_cast<double>(n_);
+    s.mean_m = mean_;
+    s.std_m = std::sqrt(std::max(0.0, m2_ / n));
+    s.rms_m = std::sqrt(sum_sq_ / n);
+    s.max_m = max_;
+    return s;
+  }
+
+ private:
+  static constexpr int kBlock = 256;
+  void flush() noexcept {
+    if (fill_ == 0) return;
+    double sum = 0.0;
+    for (int i = 0; i < fill_; ++i) {
+      sum += block_[i];
+      sum_sq_ += block_[i] * block_[i];
+      max_ = std::max(max_, block_[i]);
+    }
+    const double m = static_cast<double>(fill_);
+    const double block_mean = sum / m;
+    double block_m2 = 0.0;
+    for (int i = 0; i < fill_; ++i) {
+      const double d = block_[i] - block_mean;
+      block_m2 += d * d;
+    }
+    const double n = static_cast<double>(n_);
+    const double total = n + m;
+    const double delta = block_mean - mean_;
+    mean_ += delta * (m / total);
+    m2_ += block_m2 + delta * delta * (n * m / total);
+    n_ += fill_;
+    fill_ = 0;
+  }
+  double block_[kBlock];
+  int fill_ = 0;
+  Eigen::Index n_ = 0;
+  double mean_ = 0.0, m2_ = 0.0, sum_sq_ = 0.0, max_ = 0.0;
+};
+
 inline void store_J(MatrixX9dRowMajor& history, Eigen::Index k, const Eigen::Matrix3d& J) noexcept {
   double* row = history.data() + 9 * k;
   for (int i = 0; i < 3; ++i)
@@ -25,29 +79,9 @@ inline void store_J(MatrixX9dRowMajor& history, Eigen::Index k, const Eigen::Mat
 }  // namespace
 
 ReconstructionStatistics reconstruction_statistics(const Eigen::Ref<const MatrixX3dRowMajor>& error) noexcept {
-  ReconstructionStatistics s;
-  s.count = error.rows();
-  if (s.count == 0) return s;
-  double sum = 0.0, sum_sq = 0.0, max = 0.0;
-  for (Eigen::Index k = 0; k < s.count; ++k) {
-    const double sq = error.row(k).squaredNorm();
-    const double norm = std::sqrt(sq);
-    sum += norm;
-    sum_sq += sq;
-    max = std::max(max, norm);
-  }
-  const double n = static_cast<double>(s.count);
-  s.mean_m = sum / n;
-  s.rms_m = std::sqrt(sum_sq / n);
-  // Two-pass standard deviation (sum of squares minus mean^2 cancels badly).
-  double dev_sq = 0.0;
-  for (Eigen::Index k = 0; k < s.count; ++k) {
-    const double dev = error.row(k).norm() - s.mean_m;
-    dev_sq += dev * dev;
-  }
-  s.std_m = std::sqrt(dev_sq / n);
-  s.max_m = max;
-  return s;
+  NormStatistics accumulator;
+  for (Eigen::Index k = 0; k < error.rows(); ++k) accumulator.add(error.row(k).norm());
+  return accumulator.result();
 }
 
 void Reconstruction::resize(Eigen::Index n) {
@@ -92,6 +126,11 @@ void reconstruct_into(JacobianEstimator& estimator, const Eigen::Ref<const Matri
   out.error.row(0).setZero();
   out.error_apriori.row(0).setZero();
   store_J(out.J_history, 0, J_prev);
+  // Statistics accumulate in the loop (a second pass over 2 x N x 3 doubles
+  // would cost more than the estimator itself on long logs).
+  NormStatistics post_stats, prior_stats;
+  post_stats.add(0.0);
+  prior_stats.add(0.0);
 
   for (Eigen::Index k = 1; k < n; ++k) {
     const Eigen::Vector3d W = I_W.row(k).transpose();
@@ -103,14 +142,18 @@ void reconstruct_into(JacobianEstimator& estimator, const Eigen::Ref<const Matri
     T_prior += J_prev * dW;  // J_{k-1} dW_k (a priori)
     out.T_rec.row(k) = T_post.transpose();
     out.T_rec_apriori.row(k) = T_prior.transpose();
-    out.error.row(k) = (T - T_post).transpose();
-    out.error_apriori.row(k) = (T - T_prior).transpose();
+    const Eigen::Vector3d e_post = T - T_post;
+    const Eigen::Vector3d e_prior = T - T_prior;
+    out.error.row(k) = e_post.transpose();
+    out.error_apriori.row(k) = e_prior.transpose();
+    post_stats.add(e_post.norm());
+    prior_stats.add(e_prior.norm());
     store_J(out.J_history, k, J);
     J_prev = J;
     W_prev = W;
   }
-  out.statistics = reconstruction_statistics(out.error);
-  out.statistics_apriori = reconstruction_statistics(out.error_apriori);
+  out.statistics = post_stats.result();
+  out.statistics_apriori = prior_stats.result();
 }
 
 Reconstruction reconstruct(JacobianEstimator& estimator, const Eigen::Ref<const MatrixX3dRowMajor>& I_W,

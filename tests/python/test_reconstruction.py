@@ -160,3 +160,15 @@ def test_reconstruction_statistics_function():
     assert s.as_dict() == {"count": 4, "mean": 2.0, "std": s.std, "rms": s.rms, "max": 5.0}
     with pytest.raises(ValueError, match="error: expected shape"):
         fw.reconstruction_statistics(np.zeros(3))
+
+
+def test_non_contiguous_and_integer_input_is_converted():
+    W, T = log(6, n=300)
+    wide = np.hstack([W, T])  # (N, 6): column slices are strided views
+    expected = fw.reconstruct(fw.BroydenEstimator(J_INIT), W, T)
+    strided = fw.reconstruct(fw.BroydenEstimator(J_INIT), wide[:, :3], wide[:, 3:])
+    fortran = fw.reconstruct(fw.BroydenEstimator(J_INIT), np.asfortranarray(W), np.asfortranarray(T))
+    np.testing.assert_array_equal(strided.T_rec, expected.T_rec)
+    np.testing.assert_array_equal(fortran.J_history, expected.J_history)
+    integer = fw.reconstruct(fw.FixedEstimator(J_INIT), np.zeros((4, 3), dtype=int), np.ones((4, 3), dtype=int))
+    np.testing.assert_array_equal(integer.T_rec, np.ones((4, 3)))

@@ -165,19 +165,22 @@ class JacobianEstimator {
   JacobianEstimator(const JacobianEstimator&) = default;
   JacobianEstimator& operator=(const JacobianEstimator&) = default;
 
+  // The shared steps of every update(), inline (below) so that each
+  // estimator's update compiles to one straight function.
   /// Screens a sample. Returns the final status (already counted) when the
   /// sample must not be used: kRejected (non-finite, beyond max_step_m) or
-  /// kSkipped (|dW| < r_eps). Otherwise returns nothing and the sample is
-  /// usable. Records the a-priori innovation_ = dT - J dW of finite samples.
-  std::optional<EstimatorStatus> screen(const Eigen::Vector3d& dW, const Eigen::Vector3d& dT) noexcept;
-  /// True when the candidate may become J: finite, kappa_F <= max_condition,
-  /// ||J||_F <= max_norm.
-  bool acceptable(const Eigen::Matrix3d& candidate) const noexcept;
+  /// kSkipped (|dW| < r_eps, compared as |dW|^2 < r_eps^2). Otherwise returns
+  /// nothing and the sample is usable. Records the a-priori innovation_ =
+  /// dT - J dW of finite samples.
+  inline std::optional<EstimatorStatus> screen(const Eigen::Vector3d& dW, const Eigen::Vector3d& dT) noexcept;
+  /// True when the candidate may become J: finite, ||J||_F <= max_norm and
+  /// kappa_F <= max_condition (compared squared, no square root, no division).
+  inline bool acceptable(const Eigen::Matrix3d& candidate) const noexcept;
   /// Makes candidate the new J (kUpdated) if acceptable(), else keeps the
   /// last good J (kReverted). Counts the status.
-  EstimatorStatus commit(const Eigen::Matrix3d& candidate) noexcept;
+  inline EstimatorStatus commit(const Eigen::Matrix3d& candidate) noexcept;
   /// Counts a status and returns it.
-  EstimatorStatus finish(EstimatorStatus status) noexcept;
+  inline EstimatorStatus finish(EstimatorStatus status) noexcept;
   /// Clears the estimator-specific state (windows, covariances) on reset().
   virtual void reset_state() noexcept {}
   /// Extra validation of J0 for structured estimators (ALAM); throws ConfigError.
@@ -190,7 +193,7 @@ class JacobianEstimator {
   EstimatorLimits limits_;
   /// dT - J dW of the last screened finite sample (a priori).
   Eigen::Vector3d innovation_ = Eigen::Vector3d::Zero();
-  double last_innovation_norm_;
+  bool has_innovation_ = false;
   EstimatorHealth counts_;  // the counters part of health()
   Eigen::Vector3d sample_W_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d sample_T_ = Eigen::Vector3d::Zero();
@@ -204,6 +207,66 @@ namespace estimation_detail {
 /// Throws ConfigError("<owner>.<field>: <reason>") unless ok (configuration time only).
 void require(bool ok, const char* owner, const char* field, const char* reason);
 bool positive_finite(double value) noexcept;
+
+/// Cofactor matrix: C(i, j) = (-1)^(i+j) minor(i, j); J^-1 = C^T / det(J).
+inline Eigen::Matrix3d cofactors(const Eigen::Matrix3d& a) noexcept {
+  Eigen::Matrix3d c;
+  c(0, 0) = a(1, 1) * a(2, 2) - a(1, 2) * a(2, 1);
+  c(0, 1) = a(1, 2) * a(2, 0) - a(1, 0) * a(2, 2);
+  c(0, 2) = a(1, 0) * a(2, 1) - a(1, 1) * a(2, 0);
+  c(1, 0) = a(0, 2) * a(2, 1) - a(0, 1) * a(2, 2);
+  c(1, 1) = a(0, 0) * a(2, 2) - a(0, 2) * a(2, 0);
+  c(1, 2) = a(0, 1) * a(2, 0) - a(0, 0) * a(2, 1);
+  c(2, 0) = a(0, 1) * a(1, 2) - a(0, 2) * a(1, 1);
+  c(2, 1) = a(0, 2) * a(1, 0) - a(0, 0) * a(1, 2);
+  c(2, 2) = a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0);
+  return c;
+}
 }  // namespace estimation_detail
+
+// ------------------------------------------------------------------ inline steps of update()
+
+inline EstimatorStatus JacobianEstimator::finish(EstimatorStatus status) noexcept {
+  switch (status) {
+    case EstimatorStatus::kUpdated: ++counts_.updates_applied; break;
+    case EstimatorStatus::kSkipped: ++counts_.skipped; break;
+    case EstimatorStatus::kRejected: ++counts_.rejected; break;
+    case EstimatorStatus::kReverted: ++counts_.reverted; break;
+    case EstimatorStatus::kPrimed: ++counts_.primed; break;
+  }
+  counts_.last_status = status;
+  return status;
+}
+
+inline std::optional<EstimatorStatus> JacobianEstimator::screen(const Eigen::Vector3d& dW,
+                                                                const Eigen::Vector3d& dT) noexcept {
+  if (!dW.allFinite() || !dT.allFinite()) return finish(EstimatorStatus::kRejected);
+  const double max_step_sq = limits_.max_step_m * limits_.max_step_m;
+  const double dW_sq = dW.squaredNorm();
+  // A squared norm of 1e300 overflows to +inf, which is > max_step_sq: rejected.
+  if (!(dW_sq <= max_step_sq) || !(dT.squaredNorm() <= max_step_sq)) return finish(EstimatorStatus::kRejected);
+  innovation_ = dT - J_ * dW;
+  has_innovation_ = true;
+  if (dW_sq < r_eps_ * r_eps_) return finish(EstimatorStatus::kSkipped);
+  return std::nullopt;
+}
+
+inline bool JacobianEstimator::acceptable(const Eigen::Matrix3d& candidate) const noexcept {
+  if (!candidate.allFinite()) return false;
+  const double norm_sq = candidate.squaredNorm();
+  if (!(norm_sq <= limits_.max_norm * limits_.max_norm)) return false;
+  // ||J||_F <= max_norm bounds the cofactors and det: no overflow below.
+  const Eigen::Matrix3d c = estimation_detail::cofactors(candidate);
+  const double det = candidate.row(0).dot(c.row(0));
+  // kappa_F^2 = ||J||_F^2 ||C||_F^2 / det^2 <= max_condition^2. det != 0 first:
+  // a rank-1 or zero J has C = 0 and would pass 0 <= 0.
+  return det != 0.0 && norm_sq * c.squaredNorm() <= limits_.max_condition * limits_.max_condition * (det * det);
+}
+
+inline EstimatorStatus JacobianEstimator::commit(const Eigen::Matrix3d& candidate) noexcept {
+  if (!acceptable(candidate)) return finish(EstimatorStatus::kReverted);
+  J_ = candidate;
+  return finish(EstimatorStatus::kUpdated);
+}
 
 }  // namespace freewrist
