@@ -234,9 +234,10 @@ health the counters and the last innovation.)doc") + "\n\n" + kFrameNote).c_str(
       .def("__copy__", [](const JacobianEstimator& e) { return e.clone(); })
       .def(
           "__deepcopy__", [](const JacobianEstimator& e, const py::object&) { return e.clone(); }, py::arg("memo"))
-      .def("__repr__", [](const JacobianEstimator& e) {
-        return std::string("<") + py::str(py::type::of(py::cast(&e)).attr("__name__")).cast<std::string>() +
-               " name='" + e.name() + "' J=" + matrix_repr(e.J()) + ">";
+      .def("__repr__", [](const py::object& self) {
+        const auto& e = self.cast<const JacobianEstimator&>();
+        return std::string("<") + py::str(py::type::of(self).attr("__name__")).cast<std::string>() + " name='" +
+               e.name() + "' J=" + matrix_repr(e.J()) + ">";
       });
 
   // ------------------------------------------------------------------ the estimators
