@@ -8,6 +8,10 @@
 #include <Eigen/SVD>
 
 namespace freewrist {
+
+/// N x 3 row-major: one 3-vector per row, the layout of NumPy (N, 3) arrays.
+using MatrixX3dRowMajor = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
 namespace linalg {
 
 /// Singular values of a 3x3 matrix, largest first. Non-finite input gives NaNs.

@@ -7,7 +7,7 @@
 #include <Eigen/SVD>
 
 #include "freewrist/linalg.hpp"
-#include "freewrist/model/apollo_model.hpp"
+#include "freewrist/config_error.hpp"
 
 namespace freewrist {
 

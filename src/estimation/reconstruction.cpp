@@ -4,7 +4,7 @@
 #include <cmath>
 #include <string>
 
-#include "freewrist/model/apollo_model.hpp"
+#include "freewrist/config_error.hpp"
 
 namespace freewrist {
 

@@ -22,11 +22,12 @@
 
 #include <Eigen/Core>
 
+#include "freewrist/linalg.hpp"
+
 #include "freewrist/estimation/estimator.hpp"
 
 namespace freewrist {
 
-using MatrixX3dRowMajor = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using MatrixX9dRowMajor = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
 
 /// Statistics of the per-sample error norm ||e_k|| over all N samples

@@ -9,19 +9,13 @@
 #pragma once
 
 #include <array>
-#include <stdexcept>
 #include <string>
 
 #include <Eigen/Core>
 
-namespace freewrist {
+#include "freewrist/config_error.hpp"
 
-/// Raised at construction / configuration time for an invalid parameter.
-/// The message always names the offending field.
-class ConfigError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
+namespace freewrist {
 
 inline constexpr int kNumActiveJoints = 3;   // motorised: shoulder (2) and elbow
 inline constexpr int kNumPassiveJoints = 3;  // the free spherical wrist

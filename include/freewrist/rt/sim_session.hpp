@@ -7,12 +7,13 @@
 
 #include <Eigen/Core>
 
+#include "freewrist/linalg.hpp"
+
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/sim/sim_backend.hpp"
 
 namespace freewrist {
 
-using MatrixX3dRowMajor = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 /// One row per tick (base frame, SI units).
 struct Trajectory {
