@@ -28,6 +28,18 @@ include(GNUInstallDirs)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(FreewristDependencies)
 
+# Sanitizers apply to every target of the tree (set before any target exists:
+# a library built without them beside instrumented tests gives false reports).
+if(FREEWRIST_SANITIZE)
+  string(REPLACE "," ";" _san_list "${FREEWRIST_SANITIZE}")
+  foreach(_san IN LISTS _san_list)
+    add_compile_options(-fsanitize=${_san})
+    add_link_options(-fsanitize=${_san})
+  endforeach()
+  add_compile_options(-fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fno-sanitize-recover=all)
+endif()
+
 # ---------------------------------------------------------------- the library
 add_library(freewrist STATIC)
 add_library(freewrist::freewrist ALIAS freewrist)
@@ -46,15 +58,6 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
 endif()
 target_link_libraries(freewrist PRIVATE $<BUILD_INTERFACE:freewrist_warnings>)
 
-if(FREEWRIST_SANITIZE)
-  string(REPLACE "," ";" _san_list "${FREEWRIST_SANITIZE}")
-  foreach(_san IN LISTS _san_list)
-    add_compile_options(-fsanitize=${_san})
-    add_link_options(-fsanitize=${_san})
-  endforeach()
-  add_compile_options(-fno-omit-frame-pointer -fno-sanitize-recover=all)
-  add_link_options(-fno-sanitize-recover=all)
-endif()
 
 # One folder per area; each lists its own sources (see DESIGN.md §6).
 foreach(area model kinematics hal control estimation sim rt)

@@ -31,6 +31,12 @@ double HandGuidedEnvironment::path_end_s() const noexcept {
   return start_s_ + period_s_ * static_cast<double>(path_.rows() - 1);
 }
 
+void HandGuidedEnvironment::reset() noexcept {
+  inner_->reset();
+  has_previous_ = false;
+  last_hand_force_.setZero();
+}
+
 Eigen::Vector3d HandGuidedEnvironment::hand_target(double t_s) const noexcept {
   const double s = (t_s - start_s_) / period_s_;
   const Eigen::Index last = path_.rows() - 1;

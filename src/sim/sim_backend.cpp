@@ -61,6 +61,7 @@ void SimBackend::reset(const Vector6d& joints_rad) {
   has_previous_measure_ = false;
   environment_failures_ = 0;
   wrist_limit_hits_ = 0;
+  environment_->reset();
   update_wrist_from_environment();
   if (last_environment_status_ == EnvironmentStatus::kInvalidInput)
     throw ConfigError("SimBackend.reset: the environment rejects this pose");

@@ -28,6 +28,9 @@ class WristEnvironment {
   /// Called from the simulated 1 kHz loop: no allocation, no exception.
   virtual EnvironmentStatus evaluate(double t_s, const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_axis_previous,
                                      EnvironmentSample& out) noexcept = 0;
+  /// Back to the initial state (creep, breathing phase, hand path...): called
+  /// by SimBackend::reset(). Stateless environments need not override it.
+  virtual void reset() noexcept {}
 };
 
 /// Free space: the clinician holds the probe orientation (the paper's

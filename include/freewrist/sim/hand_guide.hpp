@@ -36,6 +36,7 @@ class HandGuidedEnvironment final : public WristEnvironment {
   /// The inner environment's axis and force, plus the hand's pull on W.
   EnvironmentStatus evaluate(double t_s, const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_axis_previous,
                              EnvironmentSample& out) noexcept override;
+  void reset() noexcept override;
 
   /// The hand's target at time t (interpolated, held beyond the ends).
   Eigen::Vector3d hand_target(double t_s) const noexcept;

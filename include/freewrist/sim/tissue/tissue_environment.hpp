@@ -140,7 +140,7 @@ class TissueEnvironment final : public WristEnvironment {
   /// Sum of the element terms at a pose (current state). False if one fails.
   bool terms(const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_axis, ProbeTerms& out) noexcept;
   /// Back to the configured state (rest points, clocks, friction).
-  void reset() noexcept;
+  void reset() noexcept override;
 
   /// The last evaluate()'s equilibrium and friction force on the robot.
   const TissueEquilibrium& last_equilibrium() const { return last_; }
