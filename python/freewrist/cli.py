@@ -15,6 +15,7 @@ COMMAND_MODULES = [
     "freewrist.demo",
     "freewrist.stability",
     "freewrist.replay",
+    "freewrist.experiments.reconstruction",
 ]
 
 

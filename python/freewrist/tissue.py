@@ -30,20 +30,11 @@ __all__ = [
 def insertion_rotation(axis, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """R_IO (rows x_I, y_I, z_I in base coordinates) for a probe axis.
 
-    y_I = axis, z_I = ``up`` made orthogonal to it (the lateral direction
-    closest to vertical), x_I = y_I x z_I. At the nominal pose (probe along
-    base +x) x_I = -y_O, y_I = x_O, z_I = z_O: the convention of the estimation
-    area's InsertionFrame.
+    The estimation area's InsertionFrame (C++): y_I = axis, z_I = ``up`` made
+    orthogonal to it, x_I = y_I x z_I. At the nominal pose (probe along base
+    +x) x_I = -y_O, y_I = x_O, z_I = z_O.
     """
-    y = np.asarray(axis, dtype=float)
-    y = y / np.linalg.norm(y)
-    up = np.asarray(up, dtype=float)
-    z = up - (up @ y) * y
-    if np.linalg.norm(z) < 0.1 * np.linalg.norm(up):
-        raise ValueError("insertion_rotation: the probe axis is too close to the up vector")
-    z /= np.linalg.norm(z)
-    x = np.cross(y, z)
-    return np.vstack([x, y, z])
+    return np.array(core.InsertionFrame.from_probe_axis(np.asarray(axis, float), np.asarray(up, float)).R_IO)
 
 
 def interaction_matrix(environment, W, axis, probe_length, R_IO=None, step=1e-5, t=0.0) -> np.ndarray:

@@ -79,7 +79,7 @@ ApolloModel::ApolloModel() {
   }};
   // Motor encoders 4096 counts x 4 (quadrature) through a 50:1 gear; the
   // passive wrist carries 14-bit absolute encoders.
-  encoder_counts_per_rev = {{819200.0, 819200.0, 819200.0, 16384.0, 16384.0, 16384.0}};
+  encoder_counts_per_rev = {{819200.0, 819200.0, 819200.0, 131072.0, 131072.0, 131072.0}};
   gravity_in_base_m_s2 = Eigen::Vector3d(0.0, 0.0, -9.81);
 }
 
