@@ -1,0 +1,113 @@
+// The CANopen configuration of one robot: bus, node ids, gear ratios,
+// encoder resolutions, rated torques, directions, SYNC period, heartbeats and
+// timeouts. Read from an INI file (config/apollo_cia402.ini for Apollo),
+// validated with errors that name the file, the line, the field and the
+// reason, e.g.
+//   config/apollo_cia402.ini:31: [joint2] gear_ratio: must be a finite number > 0 (got -50)
+//
+// Format: "[section]" headers, "key = value" lines, "#" or ";" comments.
+// Integers may be hexadecimal (0x7F). Every key is required unless noted in
+// docs/cia402.md; unknown sections and keys are errors (a typo must not
+// silently fall back to a default).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+
+#include "freewrist/config_error.hpp"
+#include "freewrist/model/apollo_model.hpp"
+
+namespace freewrist {
+
+/// One CiA 402 drive on a motorised joint (joint i = drives[i - 1]).
+struct Cia402DriveConfig {
+  int node_id = 1;
+  double gear_ratio = 50.0;                      // joint turns = motor turns / gear_ratio
+  std::int64_t encoder_counts_per_motor_rev = 16384;  // 4096 lines x 4 (quadrature)
+  std::uint32_t rated_torque_mnm = 200;          // 0x6076, motor side
+  int max_torque_permille = 1000;                // 0x6072, the drive's own clamp
+  int direction = 1;                             // +1 or -1: motor counts vs the joint angle
+  std::int64_t position_offset_counts = 0;       // counts at q = 0
+
+  /// Joint radians per encoder count: 2 pi / (counts per motor rev x gear).
+  double rad_per_count() const;
+  /// Joint torque of 1 per mille of rated torque: rated x gear / 1e6 (N m).
+  double joint_nm_per_permille() const;
+};
+
+enum class WristEncoderSource : int {
+  kDriveAux = 0,  // a drive's auxiliary encoder input, 0x60E4:01 in that drive's TPDO2
+  kCia406 = 1,    // a CiA 406 encoder node, 0x6004 in its TPDO1
+};
+
+/// One passive wrist joint's encoder (joint 4 + i = wrist[i]).
+struct Cia402WristEncoderConfig {
+  WristEncoderSource source = WristEncoderSource::kDriveAux;
+  int drive = 0;      // kDriveAux: index of the drive (0 = joint1's)
+  int node_id = 0;    // kCia406: the encoder's node id
+  std::int64_t counts_per_rev = 131072;  // absolute single-turn (17 bits)
+  int direction = 1;
+  std::int64_t offset_counts = 0;
+
+  double rad_per_count() const;
+};
+
+/// Bus load of one SYNC period, from the frame sizes (CAN 2.0A: 47 + 8 n bits,
+/// plus at most (34 + 8 n - 1) / 4 stuff bits).
+struct Cia402BusLoad {
+  double bits_per_period = 0.0;        // without stuff bits
+  double worst_bits_per_period = 0.0;  // with the worst-case stuff bits
+  double capacity_bits_per_period = 0.0;
+  double nominal() const { return bits_per_period / capacity_bits_per_period; }
+  double worst_case() const { return worst_bits_per_period / capacity_bits_per_period; }
+};
+
+struct Cia402Config {
+  /// The file it came from (messages name it); "<built-in>" for apollo().
+  std::string source = "<built-in>";
+  std::string robot = "apollo";
+  // [bus]
+  std::string interface = "can0";
+  int bitrate = 1000000;
+  int sync_period_us = 1000;     // 0x1006 and the master's SYNC period
+  int master_node_id = 127;      // the master's own heartbeat (0x700 + id)
+  // [heartbeat]
+  int producer_ms = 20;          // 0x1017 of every node
+  int consumer_timeout_ms = 50;  // the master declares a silent node lost
+  int master_producer_ms = 20;   // the master's heartbeat
+  int drive_consumer_timeout_ms = 100;  // 0x1016 of every node: the master is lost
+  // [supervision]
+  int max_pdo_age_syncs = 2;     // a TPDO older than this many SYNC periods is an ERROR
+  // [timeouts]
+  int sdo_timeout_ms = 50;
+  int boot_timeout_ms = 1000;
+  int transition_timeout_ms = 100;  // per CiA 402 state transition
+  // [joint1] .. [joint6]
+  std::array<Cia402DriveConfig, kNumActiveJoints> drives;
+  std::array<Cia402WristEncoderConfig, kNumPassiveJoints> wrist;
+  /// "section.key" -> line in source, for messages (filled by the parser).
+  std::map<std::string, int> lines;
+
+  /// The Apollo defaults (identical to config/apollo_cia402.ini).
+  static Cia402Config apollo();
+
+  double sync_period_s() const { return sync_period_us * 1e-6; }
+  /// Throws ConfigError naming file, line, field and reason.
+  void validate() const;
+  /// Also checks the drives against the robot model: counts per joint
+  /// revolution equal the model's, the model's torque limits map within
+  /// max_torque_permille. Throws ConfigError.
+  void validate_against(const ApolloModel& model) const;
+  Cia402BusLoad bus_load() const;
+  /// "file:line: [section] key: " for a field (line omitted when unknown).
+  std::string where(const std::string& section, const std::string& key) const;
+};
+
+/// Parses INI text; source names it in messages. Throws ConfigError.
+Cia402Config parse_cia402_config(const std::string& text, const std::string& source = "<string>");
+/// Reads and parses a file. Throws ConfigError (also when it cannot be read).
+Cia402Config load_cia402_config(const std::string& path);
+
+}  // namespace freewrist
