@@ -21,7 +21,8 @@ pybind11_add_module(_core
   sim.cpp
   rt.cpp
   estimation.cpp
-  tissue.cpp)
+  tissue.cpp
+  cia402.cpp)
 target_link_libraries(_core PRIVATE freewrist::freewrist freewrist_warnings)
 target_compile_definitions(_core PRIVATE FREEWRIST_VERSION="${PROJECT_VERSION}")
 

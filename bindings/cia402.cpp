@@ -1,0 +1,248 @@
+// The CiA 402 CANopen backend, its configuration file, the SocketCAN
+// transport and the simulated drive rig, with a batch session that runs
+// Supervisor -> Cia402Backend -> CAN frames -> simulated drives -> physics in C++.
+#include "common.hpp"
+
+#include <pybind11/stl.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "freewrist/hal/cia402/cia402_backend.hpp"
+#include "freewrist/hal/cia402/cia402_config.hpp"
+#include "freewrist/hal/cia402/cia402_session.hpp"
+#include "freewrist/hal/cia402/drive_rig.hpp"
+#include "freewrist/hal/cia402/socketcan_transport.hpp"
+
+namespace freewrist {
+namespace bindings {
+namespace {
+
+SimulatedCia402Drive& drive_of(SimulatedDriveRig& rig, int joint) {
+  if (joint < 0 || joint > 2) throw py::index_error("joint: must be 0, 1 or 2 (joints 1 to 3)");
+  return rig.drive(joint);
+}
+
+SimulatedCanopenNode& node_of(SimulatedDriveRig& rig, int node_id) {
+  SimulatedCanopenNode* node = rig.node(node_id);
+  if (node == nullptr) throw py::value_error("node_id: no simulated node " + std::to_string(node_id));
+  return *node;
+}
+
+py::dict fault_dict(const Cia402Fault& f) {
+  py::dict d;
+  d["kind"] = f.kind;
+  d["node_id"] = f.node_id;
+  d["joint"] = f.joint;
+  d["emcy_code"] = f.emcy_code;
+  d["error_register"] = f.error_register;
+  d["statusword"] = f.statusword;
+  d["sdo_abort_code"] = f.sdo_abort_code;
+  return d;
+}
+
+}  // namespace
+
+void bind_cia402(py::module_& m) {
+  py::enum_<WristEncoderSource>(m, "WristEncoderSource", "Where a passive wrist joint's encoder is read.")
+      .value("DRIVE_AUX", WristEncoderSource::kDriveAux)
+      .value("CIA406", WristEncoderSource::kCia406);
+  py::enum_<RigTiming>(m, "RigTiming", R"doc(
+When the simulated drives sample: END_OF_PERIOD (the state at the next tick,
+as SimBackend) or AT_SYNC (the state at the SYNC: one period of measurement delay).)doc")
+      .value("END_OF_PERIOD", RigTiming::kEndOfPeriod)
+      .value("AT_SYNC", RigTiming::kAtSync);
+  py::enum_<Cia402FaultKind>(m, "Cia402FaultKind", "Why the CiA 402 backend went to ERROR.")
+      .value("NONE", Cia402FaultKind::kNone)
+      .value("DRIVE_FAULT", Cia402FaultKind::kDriveFault)
+      .value("EMERGENCY", Cia402FaultKind::kEmergency)
+      .value("HEARTBEAT_LOST", Cia402FaultKind::kHeartbeatLost)
+      .value("NODE_STATE", Cia402FaultKind::kNodeState)
+      .value("STALE_PDO", Cia402FaultKind::kStalePdo)
+      .value("BUS_OFF", Cia402FaultKind::kBusOff)
+      .value("TRANSPORT", Cia402FaultKind::kTransport)
+      .value("SDO", Cia402FaultKind::kSdo)
+      .value("STATE_MACHINE", Cia402FaultKind::kStateMachine)
+      .value("BAD_PDO", Cia402FaultKind::kBadPdo)
+      .value("BAD_COMMAND", Cia402FaultKind::kBadCommand)
+      .value("BOOT", Cia402FaultKind::kBoot);
+  py::enum_<canopen::DriveState>(m, "DriveState", "The CiA 402 drive state machine.")
+      .value("NOT_READY_TO_SWITCH_ON", canopen::DriveState::kNotReadyToSwitchOn)
+      .value("SWITCH_ON_DISABLED", canopen::DriveState::kSwitchOnDisabled)
+      .value("READY_TO_SWITCH_ON", canopen::DriveState::kReadyToSwitchOn)
+      .value("SWITCHED_ON", canopen::DriveState::kSwitchedOn)
+      .value("OPERATION_ENABLED", canopen::DriveState::kOperationEnabled)
+      .value("QUICK_STOP_ACTIVE", canopen::DriveState::kQuickStopActive)
+      .value("FAULT_REACTION_ACTIVE", canopen::DriveState::kFaultReactionActive)
+      .value("FAULT", canopen::DriveState::kFault)
+      .value("UNKNOWN", canopen::DriveState::kUnknown);
+
+  py::class_<Cia402DriveConfig>(m, "Cia402DriveConfig", "One CiA 402 drive (a [jointN] section, N = 1..3).")
+      .def(py::init<>())
+      .def_readwrite("node_id", &Cia402DriveConfig::node_id)
+      .def_readwrite("gear_ratio", &Cia402DriveConfig::gear_ratio)
+      .def_readwrite("encoder_counts_per_motor_rev", &Cia402DriveConfig::encoder_counts_per_motor_rev)
+      .def_readwrite("rated_torque_mnm", &Cia402DriveConfig::rated_torque_mnm)
+      .def_readwrite("max_torque_permille", &Cia402DriveConfig::max_torque_permille)
+      .def_readwrite("direction", &Cia402DriveConfig::direction)
+      .def_readwrite("position_offset_counts", &Cia402DriveConfig::position_offset_counts)
+      .def_property_readonly("rad_per_count", &Cia402DriveConfig::rad_per_count)
+      .def_property_readonly("joint_nm_per_permille", &Cia402DriveConfig::joint_nm_per_permille);
+  py::class_<Cia402WristEncoderConfig>(m, "Cia402WristEncoderConfig", "One wrist encoder (a [jointN] section, N = 4..6).")
+      .def(py::init<>())
+      .def_readwrite("source", &Cia402WristEncoderConfig::source)
+      .def_readwrite("drive", &Cia402WristEncoderConfig::drive, "index of the drive (0 = joint1) for DRIVE_AUX")
+      .def_readwrite("node_id", &Cia402WristEncoderConfig::node_id, "node id for CIA406")
+      .def_readwrite("counts_per_rev", &Cia402WristEncoderConfig::counts_per_rev)
+      .def_readwrite("direction", &Cia402WristEncoderConfig::direction)
+      .def_readwrite("offset_counts", &Cia402WristEncoderConfig::offset_counts);
+
+  py::class_<Cia402Config>(m, "Cia402Config", R"doc(
+The CANopen configuration of a robot (config/apollo_cia402.ini for Apollo):
+bus, node ids, gears, encoders, rated torques, directions, SYNC, heartbeats,
+timeouts. Cia402Config() is the Apollo default; load_cia402_config(path)
+reads a file. drives and wrist are copied out and in as lists.)doc")
+      .def(py::init([] { return Cia402Config::apollo(); }))
+      .def_static("apollo", &Cia402Config::apollo)
+      .def_readwrite("source", &Cia402Config::source)
+      .def_readwrite("robot", &Cia402Config::robot)
+      .def_readwrite("interface", &Cia402Config::interface)
+      .def_readwrite("bitrate", &Cia402Config::bitrate)
+      .def_readwrite("sync_period_us", &Cia402Config::sync_period_us)
+      .def_readwrite("master_node_id", &Cia402Config::master_node_id)
+      .def_readwrite("producer_ms", &Cia402Config::producer_ms)
+      .def_readwrite("consumer_timeout_ms", &Cia402Config::consumer_timeout_ms)
+      .def_readwrite("master_producer_ms", &Cia402Config::master_producer_ms)
+      .def_readwrite("drive_consumer_timeout_ms", &Cia402Config::drive_consumer_timeout_ms)
+      .def_readwrite("max_pdo_age_syncs", &Cia402Config::max_pdo_age_syncs)
+      .def_readwrite("sdo_timeout_ms", &Cia402Config::sdo_timeout_ms)
+      .def_readwrite("boot_timeout_ms", &Cia402Config::boot_timeout_ms)
+      .def_readwrite("transition_timeout_ms", &Cia402Config::transition_timeout_ms)
+      .def_property(
+          "drives",
+          [](const Cia402Config& c) { return std::vector<Cia402DriveConfig>(c.drives.begin(), c.drives.end()); },
+          [](Cia402Config& c, const std::vector<Cia402DriveConfig>& v) {
+            if (v.size() != c.drives.size()) throw py::value_error("drives: expected 3 entries");
+            for (std::size_t i = 0; i < v.size(); ++i) c.drives[i] = v[i];
+          })
+      .def_property(
+          "wrist",
+          [](const Cia402Config& c) { return std::vector<Cia402WristEncoderConfig>(c.wrist.begin(), c.wrist.end()); },
+          [](Cia402Config& c, const std::vector<Cia402WristEncoderConfig>& v) {
+            if (v.size() != c.wrist.size()) throw py::value_error("wrist: expected 3 entries");
+            for (std::size_t i = 0; i < v.size(); ++i) c.wrist[i] = v[i];
+          })
+      .def_property_readonly("sync_period", &Cia402Config::sync_period_s)
+      .def("validate", &Cia402Config::validate, "Raise ConfigError naming file, line, field and reason.")
+      .def("validate_against", &Cia402Config::validate_against, py::arg("model"))
+      .def(
+          "bus_load",
+          [](const Cia402Config& c) {
+            const Cia402BusLoad load = c.bus_load();
+            py::dict d;
+            d["bits_per_period"] = load.bits_per_period;
+            d["worst_bits_per_period"] = load.worst_bits_per_period;
+            d["capacity_bits_per_period"] = load.capacity_bits_per_period;
+            d["nominal"] = load.nominal();
+            d["worst_case"] = load.worst_case();
+            return d;
+          },
+          "Bits per SYNC period (nominal, worst-case bit stuffing) and the fractions of the bus.");
+  m.def("load_cia402_config", &load_cia402_config, py::arg("path"),
+        "Read and validate a CiA 402 configuration file (ConfigError names file, line, field, reason).");
+  m.def("parse_cia402_config", &parse_cia402_config, py::arg("text"), py::arg("source") = "<string>");
+  m.def("emcy_description", &canopen::emcy_description, py::arg("error_code"), "Meaning of a CANopen EMCY error code.");
+  m.def("sdo_abort_description", &canopen::sdo_abort_description, py::arg("abort_code"));
+
+  py::class_<CanTransport>(m, "CanTransport", "A CAN transport (SocketCAN, or the in-process bus of a rig).");
+  py::class_<SocketCanTransport, CanTransport>(m, "SocketCanTransport", R"doc(
+Linux SocketCAN (CAN_RAW) on an interface, e.g. SocketCanTransport("can0").
+Raises ConfigError when the interface does not exist or is not CAN.)doc")
+      .def(py::init<const std::string&>(), py::arg("interface"))
+      .def_property_readonly("bus_off", &SocketCanTransport::bus_off)
+      .def("clear_bus_off", &SocketCanTransport::clear_bus_off);
+
+  py::class_<Cia402Backend, JointBackend>(m, "Cia402Backend", R"doc(
+The CiA 402 drives of the motorised joints (and the wrist encoders) behind
+the JointBackend interface. Cia402Backend(config, transport): the transport
+is kept alive with the backend. error_message and fault tell why it is in ERROR.)doc")
+      .def(py::init<const Cia402Config&, CanTransport&>(), py::arg("config"), py::arg("transport"),
+           py::keep_alive<1, 3>())
+      .def_property_readonly("config", &Cia402Backend::config)
+      .def_property_readonly("error_message", &Cia402Backend::error_message)
+      .def_property_readonly("fault", [](const Cia402Backend& b) { return fault_dict(b.fault()); })
+      .def("drive_state", &Cia402Backend::drive_state, py::arg("joint"), "CiA 402 state of drive joint (0..2).")
+      .def("statusword", &Cia402Backend::statusword, py::arg("joint"))
+      .def_property_readonly("syncs_sent", &Cia402Backend::syncs_sent)
+      .def_property_readonly("frames_received", &Cia402Backend::frames_received)
+      .def_property_readonly("emergencies", &Cia402Backend::emergencies);
+
+  py::class_<SimulatedDriveRig>(m, "SimulatedDriveRig", R"doc(
+Simulated CiA 402 drives (and CiA 406 encoders) on an in-process bus around
+the simulated arm physics (a SimBackend), with fault injection.)doc")
+      .def_property_readonly("physics", py::overload_cast<>(&SimulatedDriveRig::physics),
+                             py::return_value_policy::reference_internal)
+      .def_property_readonly("syncs", &SimulatedDriveRig::syncs)
+      .def_property_readonly("time", &SimulatedDriveRig::time_s)
+      .def_property_readonly("applied_torque", &SimulatedDriveRig::applied_torque)
+      .def_property_readonly("all_brakes_engaged", &SimulatedDriveRig::all_brakes_engaged)
+      .def_property_readonly("timing", &SimulatedDriveRig::timing)
+      .def("drive_state", [](SimulatedDriveRig& r, int joint) { return drive_of(r, joint).state(); }, py::arg("joint"))
+      .def("drive_output_permille", [](SimulatedDriveRig& r, int joint) { return drive_of(r, joint).output_permille(); },
+           py::arg("joint"))
+      .def("inject_drive_fault",
+           [](SimulatedDriveRig& r, int joint, int code, bool persistent, bool emergency) {
+             drive_of(r, joint).inject_fault(static_cast<std::uint16_t>(code), persistent, emergency);
+           },
+           py::arg("joint"), py::arg("error_code"), py::arg("persistent") = false, py::arg("emergency") = true,
+           "Fault drive joint (0..2) now, with an EMCY of error_code unless emergency=False.")
+      .def("clear_fault_cause", [](SimulatedDriveRig& r, int joint) { drive_of(r, joint).clear_fault_cause(); },
+           py::arg("joint"))
+      .def("set_enable_delay_syncs",
+           [](SimulatedDriveRig& r, int joint, int syncs) { drive_of(r, joint).set_enable_delay_syncs(syncs); },
+           py::arg("joint"), py::arg("syncs"))
+      .def("set_bus_off", &SimulatedDriveRig::set_bus_off, py::arg("bus_off"))
+      .def("drop_tpdos", [](SimulatedDriveRig& r, int node, int syncs) { node_of(r, node).drop_tpdos(syncs); },
+           py::arg("node_id"), py::arg("syncs"), "The next syncs SYNCs give no TPDO (-1: until drop_tpdos(node, 0)).")
+      .def("delay_tpdos", [](SimulatedDriveRig& r, int node, int syncs) { node_of(r, node).delay_tpdos(syncs); },
+           py::arg("node_id"), py::arg("syncs"))
+      .def("set_heartbeat_enabled",
+           [](SimulatedDriveRig& r, int node, bool enabled) { node_of(r, node).set_heartbeat_enabled(enabled); },
+           py::arg("node_id"), py::arg("enabled"));
+
+  py::class_<Cia402SimSession>(m, "Cia402SimSession", R"doc(
+Supervisor -> Cia402Backend -> CAN frames -> simulated drives -> physics, run N
+ticks at a time in C++; the same Trajectory as SimSession.
+
+Cia402SimSession(config=Cia402Config(), backend_config=SimBackendConfig(),
+controller_model=ApolloModel(), controller_config=ControllerConfig(),
+environment=None, timing=RigTiming.END_OF_PERIOD).)doc")
+      .def(py::init<const Cia402Config&, const SimBackendConfig&, const ApolloModel&, const ControllerConfig&,
+                    std::shared_ptr<WristEnvironment>, RigTiming>(),
+           py::arg("config") = Cia402Config::apollo(), py::arg("backend_config") = SimBackendConfig(),
+           py::arg("controller_model") = ApolloModel(), py::arg("controller_config") = ControllerConfig(),
+           py::arg("environment") = nullptr, py::arg("timing") = RigTiming::kEndOfPeriod)
+      .def_property_readonly("backend", &Cia402SimSession::backend, py::return_value_policy::reference_internal)
+      .def_property_readonly("rig", &Cia402SimSession::rig, py::return_value_policy::reference_internal)
+      .def_property_readonly("supervisor", &Cia402SimSession::supervisor, py::return_value_policy::reference_internal)
+      .def_property_readonly("time", &Cia402SimSession::time_s)
+      .def_property_readonly("period", &Cia402SimSession::period_s)
+      .def("enable", &Cia402SimSession::enable)
+      .def("recover", &Cia402SimSession::recover)
+      .def(
+          "run",
+          [](Cia402SimSession& s, long long n_ticks, const py::object& external_force) {
+            if (n_ticks < 0) throw py::value_error("n_ticks: must be >= 0");
+            if (external_force.is_none()) return s.run(n_ticks);
+            const MatrixX3dRowMajor force = as_rows3(external_force, "external_force", true);
+            return s.run(n_ticks, force);
+          },
+          py::arg("n_ticks"), py::arg("external_force") = py::none(),
+          "Run n_ticks ticks in C++; external_force as SimSession.run. Returns a Trajectory.")
+      .def("ticks_until_fault", &Cia402SimSession::ticks_until_fault, py::arg("max_ticks"),
+           "Tick until FAULT (at most max_ticks): the ticks taken, or -1.");
+}
+
+}  // namespace bindings
+}  // namespace freewrist
