@@ -16,6 +16,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <string>
 #include <memory>
 
 #include <Eigen/Dense>
@@ -84,6 +86,12 @@ struct Loop {
   Eigen::Vector3d last_q() const { return supervisor.last_state().q_active; }
 };
 
+std::string sci(double v) {
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.3e", v);
+  return text;
+}
+
 double max_distance(const MatrixX3dRowMajor& a, const MatrixX3dRowMajor& b) {
   return (a - b).rowwise().norm().maxCoeff();
 }
@@ -132,8 +140,8 @@ TEST_F(SupervisorOnCia402, LockedHoldsItsSetpoint) {
   const Trajectory ref = reference.run(3000);
   EXPECT_LT(max_deviation(tr, W0), 1e-5);
   EXPECT_TRUE((tr.mode.array() == static_cast<int>(Mode::kLocked)).all());
-  RecordProperty("locked_hold_max_deviation_m_cia402", std::to_string(max_deviation(tr, W0)));
-  RecordProperty("locked_hold_max_deviation_m_sim", std::to_string(max_deviation(ref, W0)));
+  RecordProperty("locked_hold_max_deviation_m_cia402", sci(max_deviation(tr, W0)));
+  RecordProperty("locked_hold_max_deviation_m_sim", sci(max_deviation(ref, W0)));
 }
 
 TEST_F(SupervisorOnCia402, LockedResistsA5NPushSoftlyAndIntegralRemovesStaticError) {
@@ -158,12 +166,12 @@ TEST_F(SupervisorOnCia402, LockedResistsA5NPushSoftlyAndIntegralRemovesStaticErr
   EXPECT_LT(difference, bound);
   const Eigen::VectorXd ref_error = (ref.O_W_true.rowwise() - W_set.transpose()).rowwise().norm();
   EXPECT_NEAR(error.maxCoeff(), ref_error.maxCoeff(), bound);
-  RecordProperty("locked_push_peak_m_cia402", std::to_string(error.maxCoeff()));
-  RecordProperty("locked_push_peak_m_sim", std::to_string(ref_error.maxCoeff()));
-  RecordProperty("locked_push_static_m_cia402", std::to_string(error.tail(1000).maxCoeff()));
-  RecordProperty("locked_push_static_m_sim", std::to_string(ref_error.tail(1000).maxCoeff()));
-  RecordProperty("locked_push_max_difference_m", std::to_string(difference));
-  RecordProperty("locked_push_bound_m", std::to_string(bound));
+  RecordProperty("locked_push_peak_m_cia402", sci(error.maxCoeff()));
+  RecordProperty("locked_push_peak_m_sim", sci(ref_error.maxCoeff()));
+  RecordProperty("locked_push_static_m_cia402", sci(error.tail(1000).maxCoeff()));
+  RecordProperty("locked_push_static_m_sim", sci(ref_error.tail(1000).maxCoeff()));
+  RecordProperty("locked_push_max_difference_m", sci(difference));
+  RecordProperty("locked_push_bound_m", sci(bound));
 }
 
 TEST_F(SupervisorOnCia402, FreeNeitherFallsNorDriftsAndYieldsToASmallPush) {
@@ -195,12 +203,12 @@ TEST_F(SupervisorOnCia402, FreeNeitherFallsNorDriftsAndYieldsToASmallPush) {
   const double bound = (J.cwiseAbs() * q_half).norm() / b * 1.0;
   const double difference = max_distance(pushed.O_W_true, ref_pushed.O_W_true);
   EXPECT_LT(difference, bound);
-  RecordProperty("free_still_drift_m_cia402", std::to_string(max_deviation(still, W0)));
-  RecordProperty("free_still_drift_m_sim", std::to_string(max_deviation(ref_still, W0)));
-  RecordProperty("free_push_moved_y_m_cia402", std::to_string(moved.y()));
-  RecordProperty("free_push_moved_y_m_sim", std::to_string(ref_moved.y()));
-  RecordProperty("free_push_max_difference_m", std::to_string(difference));
-  RecordProperty("free_push_bound_m", std::to_string(bound));
+  RecordProperty("free_still_drift_m_cia402", sci(max_deviation(still, W0)));
+  RecordProperty("free_still_drift_m_sim", sci(max_deviation(ref_still, W0)));
+  RecordProperty("free_push_moved_y_m_cia402", sci(moved.y()));
+  RecordProperty("free_push_moved_y_m_sim", sci(ref_moved.y()));
+  RecordProperty("free_push_max_difference_m", sci(difference));
+  RecordProperty("free_push_bound_m", sci(bound));
 }
 
 TEST(Cia402StackExactness, SameAsSimBackendWithPermilleTorquesToTheNanometre) {
@@ -224,7 +232,7 @@ TEST(Cia402StackExactness, SameAsSimBackendWithPermilleTorquesToTheNanometre) {
   b = loop.run(2000, Eigen::Vector3d(0.0, 0.0, -5.0));
   EXPECT_GT((b.row(1999) - b.row(0)).norm(), 0.01);  // it moved: a real test of the FREE dynamics
   EXPECT_LT(max_distance(a.O_W_true, b), 1e-9);
-  RecordProperty("permille_sim_max_difference_m", std::to_string(max_distance(a.O_W_true, b)));
+  RecordProperty("permille_sim_max_difference_m", sci(max_distance(a.O_W_true, b)));
   // The commanded torques are on the grid the drives receive.
   for (int i = 0; i < 3; ++i)
     EXPECT_NEAR(session.rig().applied_torque()(i) / config.drives[i].joint_nm_per_permille(),
