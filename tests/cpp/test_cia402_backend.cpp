@@ -3,6 +3,7 @@
 // reaching the supervisor's FAULT within a stated number of ticks, brakes on.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -180,7 +181,10 @@ struct InjectedFault {
 //                    the injection; ticks 2 and 3 hold data 1 and 2 periods old; tick 4: 3 > 2)
 //  late TPDOs (5):   the same 4: a TPDO that is not there in time is stale
 //  node reset:       1  (its boot-up message)
-//  lost heartbeat:   consumer_timeout_ms / SYNC period + one producer period + 1 = 50 + 20 + 1 = 71
+//  lost heartbeat:   consumer_timeout_ms / SYNC period + 2 - (SYNCs since the last heartbeat
+//                    was produced, 0..19): 33 to 52. The +2: the heartbeat produced at a
+//                    tick's SYNC is received (and stamped) by the next read, and the age
+//                    must exceed the timeout.
 const InjectedFault kFaults[] = {
     {"drive_fault_emcy", [](SimulatedDriveRig& r) { r.inject_drive_fault(1, 0x2310); },
      [](SimulatedDriveRig&) {}, Cia402FaultKind::kEmergency, 1, 1,
@@ -200,7 +204,7 @@ const InjectedFault kFaults[] = {
      [](SimulatedDriveRig&) {}, Cia402FaultKind::kNodeState, 1, 1,
      "node 2 (joint2): NMT state boot-up instead of operational"},
     {"lost_heartbeat", [](SimulatedDriveRig& r) { r.drive(2).set_heartbeat_enabled(false); },
-     [](SimulatedDriveRig& r) { r.drive(2).set_heartbeat_enabled(true); }, Cia402FaultKind::kHeartbeatLost, 71, 31,
+     [](SimulatedDriveRig& r) { r.drive(2).set_heartbeat_enabled(true); }, Cia402FaultKind::kHeartbeatLost, 52, 33,
      "node 3 (joint3): no heartbeat for 51 SYNC periods (consumer timeout 50 ms)"},
 };
 
@@ -262,6 +266,27 @@ TEST_P(Cia402Faults, ReachFaultWithinTheStatedTicksBrakesOnThenRecover) {
 
 INSTANTIATE_TEST_SUITE_P(EveryInjection, Cia402Faults, ::testing::ValuesIn(kFaults),
                          [](const ::testing::TestParamInfo<InjectedFault>& p) { return std::string(p.param.name); });
+
+TEST(Cia402FaultLatency, LostHeartbeatOverEveryPhaseOfTheProducer) {
+  // Injected at each of the 20 ticks of a producer period (20 ms): the latency
+  // spans exactly [timeout + 2 - 19, timeout + 2] = [33, 52] ticks.
+  long long lo = 1000, hi = 0;
+  for (int phase = 0; phase < 20; ++phase) {
+    Cia402SimSession s;
+    ASSERT_EQ(s.enable(), CommandStatus::kAccepted);
+    s.run(40 + phase);
+    s.rig().drive(0).set_heartbeat_enabled(false);
+    const long long ticks = s.ticks_until_fault(200);
+    ASSERT_GT(ticks, 0);
+    lo = std::min(lo, ticks);
+    hi = std::max(hi, ticks);
+  }
+  EXPECT_EQ(lo, 33);
+  EXPECT_EQ(hi, 52);
+  EXPECT_EQ(hi - lo, 19);  // one producer period of spread
+  RecordProperty("heartbeat_latency_min_ticks", std::to_string(lo));
+  RecordProperty("heartbeat_latency_max_ticks", std::to_string(hi));
+}
 
 TEST(Cia402FaultTolerance, WithinMaxPdoAgeNothingFaults) {
   Cia402SimSession s;
