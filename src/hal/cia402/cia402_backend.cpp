@@ -145,7 +145,7 @@ bool Cia402Backend::send_sync() noexcept {
   return true;
 }
 
-bool Cia402Backend::send_controlword(std::uint16_t controlword, bool) noexcept {
+bool Cia402Backend::send_controlword(std::uint16_t controlword) noexcept {
   controlword_ = controlword;
   for (int i = 0; i < kNumActiveJoints; ++i) {
     const Node& n = nodes_[static_cast<std::size_t>(drive_node_[static_cast<std::size_t>(i)])];
@@ -381,7 +381,7 @@ void Cia402Backend::on_error() noexcept {
   // Failures are already latched; the drives' heartbeat consumers (0x1016)
   // stop and brake them if nothing reaches them.
   send_brakes(true);
-  send_controlword(canopen::kCwDisableOperation, true);
+  send_controlword(canopen::kCwDisableOperation);
   send_sync();
   brakes_commanded_ = true;
 }
@@ -640,7 +640,7 @@ bool Cia402Backend::drive_transition(std::uint16_t controlword, DriveState targe
                                      bool fault_is_error) {
   const int max_syncs = std::max(1, ceil_div(1000LL * config_.transition_timeout_ms, config_.sync_period_us));
   for (int k = 0; k < max_syncs; ++k) {
-    if (!send_controlword(controlword, true) || !send_sync()) return false;
+    if (!send_controlword(controlword) || !send_sync()) return false;
     // On a real bus this waits for the TPDOs (at most a SYNC period); the
     // simulated drives have answered already.
     wait_fresh_tpdos(config_.sync_period_s());
@@ -696,11 +696,11 @@ bool Cia402Backend::on_recover() {
   }
   if (any_fault) {
     supervising_ = false;  // a faulted statusword is expected until the reset takes
-    if (!send_controlword(canopen::kCwDisableVoltage, true) || !send_sync()) return false;
+    if (!send_controlword(canopen::kCwDisableVoltage) || !send_sync()) return false;
     wait_fresh_tpdos(config_.sync_period_s());
     // Bit 7 rising edge: FAULT -> SWITCH ON DISABLED.
     if (!drive_transition(canopen::kCwFaultReset, DriveState::kSwitchOnDisabled, "fault reset", false)) return false;
-    if (!send_controlword(canopen::kCwDisableVoltage, true) || !send_sync()) return false;
+    if (!send_controlword(canopen::kCwDisableVoltage) || !send_sync()) return false;
     wait_fresh_tpdos(config_.sync_period_s());
     supervising_ = true;
   }

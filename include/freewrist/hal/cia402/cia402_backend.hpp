@@ -125,7 +125,7 @@ class Cia402Backend final : public JointBackend {
   bool supervise() noexcept;
   bool send(const CanFrame& frame) noexcept;
   bool send_sync() noexcept;
-  bool send_controlword(std::uint16_t controlword, bool zero_torque) noexcept;
+  bool send_controlword(std::uint16_t controlword) noexcept;  // with zero target torque
   bool send_brakes(bool engaged) noexcept;
   void latch(Cia402FaultKind kind, const Node* node, const char* format, ...) noexcept
       __attribute__((format(printf, 4, 5)));
