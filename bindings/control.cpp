@@ -1,6 +1,7 @@
 #include "common.hpp"
 
 #include "freewrist/control/supervisor.hpp"
+#include "freewrist/estimation/estimator.hpp"
 
 namespace freewrist {
 namespace bindings {
@@ -34,7 +35,77 @@ void bind_control(py::module_& m) {
       .value("REJECTED_IN_FAULT", CommandStatus::kRejectedInFault)
       .value("REJECTED_DISABLED", CommandStatus::kRejectedDisabled)
       .value("REJECTED_INVALID", CommandStatus::kRejectedInvalid)
-      .value("BACKEND_ERROR", CommandStatus::kBackendError);
+      .value("BACKEND_ERROR", CommandStatus::kBackendError)
+      .value("REJECTED_NO_ESTIMATOR", CommandStatus::kRejectedNoEstimator)
+      .value("REJECTED_OUTSIDE_WORKSPACE", CommandStatus::kRejectedOutsideWorkspace)
+      .value("REJECTED_ILL_CONDITIONED", CommandStatus::kRejectedIllConditioned)
+      .value("REJECTED_STEP_TOO_LARGE", CommandStatus::kRejectedStepTooLarge);
+  py::enum_<TipLaw>(m, "TipLaw", "Tip targeting law: OPEN_LOOP (Eq. 4) or CLOSED_LOOP at T (Eq. 18).")
+      .value("OPEN_LOOP", TipLaw::kOpenLoop)
+      .value("CLOSED_LOOP", TipLaw::kClosedLoop);
+  py::enum_<MoveOutcome>(m, "MoveOutcome", "How a tip move ended.")
+      .value("NONE", MoveOutcome::kNone)
+      .value("ACTIVE", MoveOutcome::kActive)
+      .value("ARRIVED", MoveOutcome::kArrived)
+      .value("TIMEOUT", MoveOutcome::kTimeout)
+      .value("FAULT", MoveOutcome::kFault)
+      .value("ILL_CONDITIONED", MoveOutcome::kIllConditioned)
+      .value("ABORTED", MoveOutcome::kAborted);
+  py::enum_<WorkspaceCheck>(m, "WorkspaceCheck", "Where a tip target is with respect to the workspace.")
+      .value("INSIDE", WorkspaceCheck::kInside)
+      .value("NON_FINITE", WorkspaceCheck::kNonFinite)
+      .value("OUTSIDE_CONE", WorkspaceCheck::kOutsideCone)
+      .value("OUTSIDE_DEPTH", WorkspaceCheck::kOutsideDepth)
+      .value("OUTSIDE_TIP_MOBILITY", WorkspaceCheck::kOutsideTipMobility);
+
+  py::class_<TargetingWorkspace> workspace(m, "TargetingWorkspace", R"doc(
+Where tip targets may be (base frame): a truncated cone (apex at the insertion
+point, axis into the patient, half angle 20 deg = the paper's 40 deg top angle,
+depth range from the apex) and the tip's mobility around its rest position
+(1 cm radius at the cervix; <= 0 for no limit).)doc");
+  workspace.def(py::init<>())
+      .def_static(
+          "around_probe",
+          [](const py::object& W, const py::object& T, double wrist_to_apex, double tip_mobility_radius) {
+            return TargetingWorkspace::around_probe(as_vector3(W, "W"), as_vector3(T, "T"), wrist_to_apex,
+                                                    tip_mobility_radius);
+          },
+          py::arg("W"), py::arg("T"), py::arg("wrist_to_apex"), py::arg("tip_mobility_radius"))
+      .def_readwrite("half_angle", &TargetingWorkspace::half_angle_rad)
+      .def_readwrite("min_depth", &TargetingWorkspace::min_depth_m)
+      .def_readwrite("max_depth", &TargetingWorkspace::max_depth_m)
+      .def_readwrite("tip_mobility_radius", &TargetingWorkspace::tip_mobility_radius_m)
+      .def("validate", &TargetingWorkspace::validate)
+      .def(
+          "check", [](const TargetingWorkspace& w, const py::object& T) { return w.check(as_vector3(T, "T")); },
+          py::arg("T"));
+  vector3_property(workspace, "apex", &TargetingWorkspace::O_apex, "Cone apex (insertion point), m.");
+  vector3_property(workspace, "axis", &TargetingWorkspace::O_axis, "Cone axis, unit, into the patient.");
+  vector3_property(workspace, "tip_rest", &TargetingWorkspace::O_tip_rest, "Centre of the tip's mobility, m.");
+
+  py::class_<MoveResult>(m, "MoveResult", "The result of a tip move (base frame, SI units).")
+      .def_readonly("outcome", &MoveResult::outcome)
+      .def_readonly("law", &MoveResult::law)
+      .def_readonly("t_start", &MoveResult::t_start_s)
+      .def_readonly("t_end", &MoveResult::t_end_s)
+      .def_readonly("T_start", &MoveResult::O_T_start)
+      .def_readonly("T_target", &MoveResult::O_T_target)
+      .def_readonly("T_end", &MoveResult::O_T_end)
+      .def_readonly("W_start", &MoveResult::O_W_start)
+      .def_readonly("W_goal", &MoveResult::O_W_goal)
+      .def_readonly("tip_error", &MoveResult::tip_error_m, "|T_end - T_target|, m.")
+      .def_readonly("time_to_half_mm", &MoveResult::time_to_half_mm_s,
+                    "From the start until |T - T_target| entered 0.5 mm for good, s (NaN: never).")
+      .def_readonly("estimator_updates", &MoveResult::estimator_updates);
+
+  py::class_<TargetingConfig>(m, "TargetingConfig", "Gains and limits of the tip laws.")
+      .def(py::init<>())
+      .def_readwrite("closed_loop", &TargetingConfig::closed_loop)
+      .def_readwrite("tip_setpoint", &TargetingConfig::tip_setpoint)
+      .def_readwrite("dwell", &TargetingConfig::dwell_s)
+      .def_readwrite("max_wrist_step", &TargetingConfig::max_wrist_step_m)
+      .def_readwrite("min_singular_value", &TargetingConfig::min_singular_value)
+      .def_readwrite("estimator_decimation", &TargetingConfig::estimator_decimation);
   py::enum_<TickStatus>(m, "TickStatus", "Outcome of one control tick.")
       .value("OK", TickStatus::kOk)
       .value("LIMITED", TickStatus::kLimited)
@@ -60,7 +131,8 @@ void bind_control(py::module_& m) {
       .def_readwrite("free_damping", &ControllerConfig::free_damping_n_s_m)
       .def_readwrite("velocity_filter_cutoff_hz", &ControllerConfig::velocity_filter_cutoff_hz)
       .def_readwrite("torque_limit_scale", &ControllerConfig::torque_limit_scale)
-      .def_readwrite("adjustment", &ControllerConfig::adjustment);
+      .def_readwrite("adjustment", &ControllerConfig::adjustment)
+      .def_readwrite("targeting", &ControllerConfig::targeting);
   vector3_property(config, "torque_rate_limit", &ControllerConfig::torque_rate_limit_nm_s,
                    "Per-joint torque rate limit, N m/s.");
 
@@ -75,6 +147,9 @@ void bind_control(py::module_& m) {
       .def_readonly("O_W", &TickRecord::O_W)
       .def_readonly("O_T", &TickRecord::O_T)
       .def_readonly("O_W_setpoint", &TickRecord::O_W_setpoint)
+      .def_readonly("O_T_setpoint", &TickRecord::O_T_setpoint)
+      .def_readonly("I_J", &TickRecord::I_J)
+      .def_readonly("move", &TickRecord::move)
       .def_readonly("O_force_at_W", &TickRecord::O_force_at_W)
       .def_readonly("tau_requested", &TickRecord::tau_requested)
       .def_readonly("tau_command", &TickRecord::tau_command);
@@ -97,6 +172,44 @@ Modes DISABLED, FREE, LOCKED, ADJUSTMENT, FAULT; faults latch until recover().)d
           },
           py::arg("goal"), "Goal of W in ADJUSTMENT (base frame, m). A non-finite goal is REJECTED_INVALID.")
       .def("recover", &Supervisor::recover, py::arg("t"))
+      .def(
+          "attach_estimator",
+          [](Supervisor& s, std::shared_ptr<JacobianEstimator> e) { s.attach_estimator(std::move(e)); },
+          py::arg("estimator"),
+          "Attach an estimator of J (insertion frame), updated every 10 ticks; None detaches. "
+          "The supervisor shares its ownership.")
+      .def("set_insertion_frame", &Supervisor::set_insertion_frame, py::arg("frame"))
+      .def("capture_insertion_frame", &Supervisor::capture_insertion_frame,
+           "The insertion frame of the probe as it is now (done at each enable()).")
+      .def_property_readonly("insertion_frame", &Supervisor::insertion_frame, py::return_value_policy::copy)
+      .def("set_workspace", &Supervisor::set_workspace, py::arg("workspace"))
+      .def_property_readonly("workspace", &Supervisor::workspace, py::return_value_policy::copy)
+      .def(
+          "start_tip_move",
+          [](Supervisor& s, const py::object& target, TipLaw law, double tolerance, double timeout) {
+            const DoubleArray a = as_double_array(target, "target");
+            if (a.ndim() != 1 || a.shape(0) != 3)
+              throw py::value_error("target: expected shape (3,), got " + shape_string(a));
+            TipMoveRequest request;
+            request.O_T_target = Eigen::Vector3d(a.at(0), a.at(1), a.at(2));
+            request.law = law;
+            request.tolerance_m = tolerance;
+            request.timeout_s = timeout;
+            return s.start_tip_move(request);
+          },
+          py::arg("target"), py::arg("law") = TipLaw::kOpenLoop, py::arg("tolerance") = 1e-4, py::arg("timeout") = 20.0,
+          R"doc(Move the tip T to target (base frame, m) in ADJUSTMENT.
+
+Refused with a CommandStatus (the robot then LOCKED where it is): no estimator,
+a non-finite target (REJECTED_INVALID), outside the workspace, J too
+ill-conditioned, W step too large. The move ends on arrival (within tolerance
+for the dwell time), timeout or fault; see move_result.)doc")
+      .def_property_readonly("move_result", &Supervisor::move_result, py::return_value_policy::copy)
+      .def_property_readonly("move_active", &Supervisor::move_active)
+      .def_property_readonly("last_workspace_check", &Supervisor::last_workspace_check)
+      .def_property_readonly("jacobian_in_base", &Supervisor::jacobian_in_base)
+      .def_property_readonly("jacobian_inverse_in_base", &Supervisor::jacobian_inverse_in_base)
+      .def_property_readonly("estimator_updates", &Supervisor::estimator_updates)
       .def("tick", &Supervisor::tick, py::arg("t"))
       .def_property_readonly("mode", &Supervisor::mode)
       .def_property_readonly("fault_cause", &Supervisor::fault_cause)

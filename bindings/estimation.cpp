@@ -82,9 +82,18 @@ EstimatorLimits limits_or_default(const py::object& limits) {
   return limits.is_none() ? EstimatorLimits{} : limits.cast<EstimatorLimits>();
 }
 
+// Estimators are held by shared_ptr, so that a Supervisor (C++) can share
+// ownership of the one attached to it, whatever happens to the Python names.
 template <class E>
-py::class_<E, JacobianEstimator> estimator_class(py::module_& m, const char* name, const std::string& doc) {
-  return py::class_<E, JacobianEstimator>(m, name, (doc + "\n\n" + kFrameNote).c_str());
+using EstimatorClass = py::class_<E, JacobianEstimator, std::shared_ptr<E>>;
+
+template <class E>
+EstimatorClass<E> estimator_class(py::module_& m, const char* name, const std::string& doc) {
+  return EstimatorClass<E>(m, name, (doc + "\n\n" + kFrameNote).c_str());
+}
+
+std::shared_ptr<JacobianEstimator> shared_clone(const JacobianEstimator& e) {
+  return std::shared_ptr<JacobianEstimator>(e.clone());
 }
 
 }  // namespace
@@ -183,7 +192,7 @@ max_step: |dW| or |dT| above it (metres per sample) is a glitch: REJECTED; defau
       py::arg("J"), "||J||_F ||J^-1||_F (inf when singular): the quantity the revert guard bounds.");
 
   // ------------------------------------------------------------------ the interface
-  py::class_<JacobianEstimator>(m, "JacobianEstimator", (std::string(R"doc(
+  py::class_<JacobianEstimator, std::shared_ptr<JacobianEstimator>>(m, "JacobianEstimator", (std::string(R"doc(
 Online estimator of the interaction matrix J (v_T = J v_W), the common interface.
 
 update(dW, dT) takes one 10 ms step (deltas), update_absolute(W, T) takes the
@@ -230,10 +239,10 @@ health the counters and the last innovation.)doc") + "\n\n" + kFrameNote).c_str(
       .def_property_readonly("r_eps", &JacobianEstimator::r_eps, "Skip threshold on |dW| (m per sample).")
       .def_property_readonly("limits", &JacobianEstimator::limits)
       .def_property_readonly("has_sample", &JacobianEstimator::has_sample)
-      .def("clone", &JacobianEstimator::clone, "An independent copy in the current state.")
-      .def("__copy__", [](const JacobianEstimator& e) { return e.clone(); })
+      .def("clone", &shared_clone, "An independent copy in the current state.")
+      .def("__copy__", &shared_clone)
       .def(
-          "__deepcopy__", [](const JacobianEstimator& e, const py::object&) { return e.clone(); }, py::arg("memo"))
+          "__deepcopy__", [](const JacobianEstimator& e, const py::object&) { return shared_clone(e); }, py::arg("memo"))
       .def("__repr__", [](const py::object& self) {
         const auto& e = self.cast<const JacobianEstimator&>();
         return std::string("<") + py::str(py::type::of(self).attr("__name__")).cast<std::string>() + " name='" +

@@ -9,13 +9,17 @@ namespace bindings {
 void bind_rt(py::module_& m) {
   py::class_<Trajectory>(m, "Trajectory", R"doc(
 One row per tick of a batch run (read-only numpy views; base frame, SI units):
-t, mode, status, fault, q_active, qd_filtered, q_passive, O_W, O_T,
-O_W_setpoint, O_force_at_W, tau_requested, tau_command, and the simulator's
+t, mode, status, fault, move (MoveOutcome), q_active, qd_filtered, q_passive,
+O_W, O_T, O_W_setpoint, O_T_setpoint, O_force_at_W, tau_requested, tau_command,
+I_J (the estimate of J, insertion frame, one row-major 3x3 per row: (N, 9)), and the simulator's
 ground truth O_W_true, O_T_true and O_external_force.)doc")
       .def_readonly("t", &Trajectory::t_s)
       .def_readonly("mode", &Trajectory::mode)
       .def_readonly("status", &Trajectory::status)
       .def_readonly("fault", &Trajectory::fault)
+      .def_readonly("move", &Trajectory::move)
+      .def_readonly("I_J", &Trajectory::I_J)
+      .def_readonly("O_T_setpoint", &Trajectory::O_T_setpoint)
       .def_readonly("q_active", &Trajectory::q_active)
       .def_readonly("qd_filtered", &Trajectory::qd_filtered)
       .def_readonly("q_passive", &Trajectory::q_passive)
@@ -44,6 +48,14 @@ controller_config=ControllerConfig(), environment=None (free space)).)doc")
       .def_property_readonly("time", &SimSession::time_s)
       .def_property_readonly("period", &SimSession::period_s)
       .def("enable", &SimSession::enable, "Enable the supervisor now (it enters LOCKED at the current W).")
+      .def(
+          "run_until_move_ends",
+          [](SimSession& s, long long max_ticks) {
+            if (max_ticks < 0) throw py::value_error("max_ticks: must be >= 0");
+            return s.run_until_move_ends(max_ticks);
+          },
+          py::arg("max_ticks"),
+          "Run (in C++) until the current tip move ends or max_ticks; returns the ticks run.")
       .def(
           "run",
           [](SimSession& s, long long n_ticks, const py::object& external_force) {

@@ -45,7 +45,8 @@ void bind_sim(py::module_& m) {
       .def(py::init<>())
       .def_readwrite("stiffness", &HandGrip::stiffness_n_m)
       .def_readwrite("damping", &HandGrip::damping_n_s_m)
-      .def_readwrite("max_force", &HandGrip::max_force_n);
+      .def_readwrite("max_force", &HandGrip::max_force_n)
+      .def_readwrite("release_at_end", &HandGrip::release_at_end, "Let go once the path is over.");
   py::class_<HandGuidedEnvironment, WristEnvironment, std::shared_ptr<HandGuidedEnvironment>>(m, "HandGuidedEnvironment",
                                                                                               R"doc(
 The clinician's hand pulling W along a planned path (spring + damper, bounded

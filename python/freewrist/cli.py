@@ -16,6 +16,9 @@ COMMAND_MODULES = [
     "freewrist.stability",
     "freewrist.replay",
     "freewrist.experiments.reconstruction",
+    "freewrist.experiments.targeting",
+    "freewrist.experiments.monte_carlo",
+    "freewrist.experiments.report",
 ]
 
 

@@ -1,1 +1,1 @@
-target_sources(freewrist PRIVATE laws.cpp supervisor.cpp)
+target_sources(freewrist PRIVATE laws.cpp supervisor.cpp targeting.cpp)

@@ -49,6 +49,7 @@ void ControllerConfig::validate() const {
   require(positive_finite(torque_limit_scale) && torque_limit_scale <= 1.0, "ControllerConfig", "torque_limit_scale",
           "must be in (0, 1]");
   adjustment.validate("ControllerConfig.adjustment");
+  targeting.validate("ControllerConfig.targeting");
 }
 
 // ------------------------------------------------------------------ velocity estimation

@@ -1,6 +1,9 @@
 #include "freewrist/control/supervisor.hpp"
 
 #include <cmath>
+#include <limits>
+
+#include "freewrist/linalg.hpp"
 
 namespace freewrist {
 namespace {
@@ -48,6 +51,10 @@ const char* to_string(CommandStatus status) {
     case CommandStatus::kRejectedDisabled: return "rejected_disabled";
     case CommandStatus::kRejectedInvalid: return "rejected_invalid";
     case CommandStatus::kBackendError: return "backend_error";
+    case CommandStatus::kRejectedNoEstimator: return "rejected_no_estimator";
+    case CommandStatus::kRejectedOutsideWorkspace: return "rejected_outside_workspace";
+    case CommandStatus::kRejectedIllConditioned: return "rejected_ill_conditioned";
+    case CommandStatus::kRejectedStepTooLarge: return "rejected_step_too_large";
   }
   return "unknown";
 }
@@ -69,7 +76,8 @@ Supervisor::Supervisor(JointBackend& backend, const ApolloModel& controller_mode
       velocity_(config_.period_s, config_.velocity_filter_cutoff_hz),
       impedance_(config_.impedance),
       safety_(motor_torque_limits(kinematics_.model(), config_.torque_limit_scale), config_.torque_rate_limit_nm_s),
-      setpoint_(config_.adjustment) {}
+      setpoint_(config_.adjustment),
+      tip_setpoint_(config_.targeting.tip_setpoint) {}
 
 bool Supervisor::state_is_finite() const noexcept {
   return std::isfinite(state_.stamp_s) && state_.q_active.allFinite() && state_.qd_active.allFinite() &&
@@ -105,6 +113,9 @@ CommandStatus Supervisor::enable(double t_s) {
   }
   update_kinematics();
   velocity_.reset(state_.q_active);
+  capture_insertion_frame();
+  if (!workspace_from_user_)
+    workspace_ = TargetingWorkspace::around_probe(record_.O_W, record_.O_T, NominalPose::kWristToOrificeM, 0.0);
   // Preload the motors with gravity before the brakes open, so the rate
   // limiter does not start from zero and let the arm sag.
   safety_.reset(tau_gravity_);
@@ -140,6 +151,8 @@ CommandStatus Supervisor::disable() {
 CommandStatus Supervisor::request_mode(Mode mode) {
   if (mode_ == Mode::kFault) return CommandStatus::kRejectedInFault;
   if (mode_ == Mode::kDisabled) return CommandStatus::kRejectedDisabled;
+  if (mode != Mode::kLocked && mode != Mode::kFree && mode != Mode::kAdjustment) return CommandStatus::kRejectedInvalid;
+  if (move_active()) end_move(MoveOutcome::kAborted, t_last_);
   switch (mode) {
     case Mode::kLocked:
       capture_lock();
@@ -162,7 +175,7 @@ CommandStatus Supervisor::request_mode(Mode mode) {
 CommandStatus Supervisor::set_wrist_goal(const Eigen::Vector3d& O_W_goal) {
   if (mode_ == Mode::kFault) return CommandStatus::kRejectedInFault;
   if (mode_ == Mode::kDisabled) return CommandStatus::kRejectedDisabled;
-  if (mode_ != Mode::kAdjustment) return CommandStatus::kRejectedInvalid;
+  if (mode_ != Mode::kAdjustment || move_active()) return CommandStatus::kRejectedInvalid;
   return setpoint_.set_goal(O_W_goal) ? CommandStatus::kAccepted : CommandStatus::kRejectedInvalid;
 }
 
@@ -198,6 +211,167 @@ void Supervisor::write_safe_output(double t_s) noexcept {
 void Supervisor::latch_fault(FaultCause cause) noexcept {
   if (mode_ != Mode::kFault) fault_ = cause;  // keep the first cause
   mode_ = Mode::kFault;
+  if (move_active()) end_move(MoveOutcome::kFault, record_.t_s);
+}
+
+// ------------------------------------------------------------------ estimation
+
+void Supervisor::attach_estimator(std::shared_ptr<JacobianEstimator> estimator) noexcept {
+  attach_estimator(estimator.get());
+  estimator_owner_ = std::move(estimator);
+}
+
+void Supervisor::attach_estimator(JacobianEstimator* estimator) noexcept {
+  if (estimator != estimator_owner_.get()) estimator_owner_.reset();
+  estimator_ = estimator;
+  ticks_since_estimate_ = 0;
+  if (estimator_) {
+    estimator_->begin_sequence();
+    refresh_jacobian();
+  }
+}
+
+void Supervisor::set_insertion_frame(const InsertionFrame& frame) noexcept {
+  frame_ = frame;
+  if (estimator_) {
+    estimator_->begin_sequence();
+    refresh_jacobian();
+  }
+}
+
+void Supervisor::capture_insertion_frame() { set_insertion_frame(InsertionFrame::from_points(record_.O_W, record_.O_T)); }
+
+void Supervisor::refresh_jacobian() noexcept {
+  if (!estimator_) return;
+  const Eigen::Matrix3d& I_J = estimator_->J();
+  const Eigen::Vector3d singular = linalg::singular_values(I_J);
+  J_invertible_ = singular.allFinite() && singular(2) >= config_.targeting.min_singular_value;
+  O_J_ = frame_.J_to_base(I_J);
+  // (R^T J R)^-1 = R^T J^-1 R: the inverse maps like J itself.
+  O_J_inverse_ = frame_.J_to_base(estimator_->safe_inverse(config_.targeting.min_singular_value));
+}
+
+void Supervisor::run_estimator() noexcept {
+  if (!estimator_ || ++ticks_since_estimate_ < config_.targeting.estimator_decimation) return;
+  ticks_since_estimate_ = 0;
+  const EstimatorStatus status =
+      estimator_->update_absolute(frame_.point_to_insertion(record_.O_W), frame_.point_to_insertion(record_.O_T));
+  if (status == EstimatorStatus::kUpdated || status == EstimatorStatus::kSkipped) {
+    // kSkipped can change J too (leaky estimators relax toward their prior).
+    if (status == EstimatorStatus::kUpdated) {
+      ++estimator_updates_;
+      if (move_active()) ++move_.estimator_updates;
+    }
+    refresh_jacobian();
+  }
+}
+
+// ------------------------------------------------------------------ tip targeting
+
+void Supervisor::set_workspace(const TargetingWorkspace& workspace) {
+  workspace.validate();
+  workspace_ = workspace;
+  workspace_from_user_ = true;
+}
+
+CommandStatus Supervisor::refuse_move(CommandStatus why) {
+  // The robot holds where it is.
+  if (mode_ == Mode::kFree || mode_ == Mode::kAdjustment) request_mode(Mode::kLocked);
+  return why;
+}
+
+CommandStatus Supervisor::start_tip_move(const TipMoveRequest& request) {
+  if (mode_ == Mode::kFault) return CommandStatus::kRejectedInFault;
+  if (mode_ == Mode::kDisabled) return CommandStatus::kRejectedDisabled;
+  last_workspace_check_ = WorkspaceCheck::kInside;
+  if (!estimator_) return refuse_move(CommandStatus::kRejectedNoEstimator);
+  if (!request.O_T_target.allFinite() || !std::isfinite(request.tolerance_m) || !(request.tolerance_m > 0.0) ||
+      !std::isfinite(request.timeout_s) || !(request.timeout_s > 0.0))
+    return refuse_move(CommandStatus::kRejectedInvalid);
+  last_workspace_check_ = workspace_.check(request.O_T_target);
+  if (last_workspace_check_ != WorkspaceCheck::kInside) return refuse_move(CommandStatus::kRejectedOutsideWorkspace);
+  refresh_jacobian();
+  if (!J_invertible_) return refuse_move(CommandStatus::kRejectedIllConditioned);
+  const Eigen::Vector3d wrist_step = O_J_inverse_ * (request.O_T_target - record_.O_T);
+  if (!(wrist_step.norm() <= config_.targeting.max_wrist_step_m))
+    return refuse_move(CommandStatus::kRejectedStepTooLarge);
+  if (move_active()) end_move(MoveOutcome::kAborted, t_last_);
+
+  move_request_ = request;
+  move_ = MoveResult{};
+  move_.outcome = MoveOutcome::kActive;
+  move_.law = request.law;
+  move_.t_start_s = t_last_;
+  move_.O_T_start = record_.O_T;
+  move_.O_T_target = request.O_T_target;
+  move_.O_W_start = record_.O_W;
+  move_.O_W_goal = record_.O_W + wrist_step;
+  move_.time_to_half_mm_s = std::numeric_limits<double>::quiet_NaN();
+  mode_ = Mode::kAdjustment;
+  impedance_.reset();
+  setpoint_.reset(record_.O_W);
+  if (request.law == TipLaw::kOpenLoop) setpoint_.set_goal(move_.O_W_goal);
+  tip_setpoint_.reset(record_.O_T);
+  tip_setpoint_.set_goal(request.O_T_target);
+  tip_integral_.setZero();
+  dwell_s_ = 0.0;
+  within_half_mm_ = false;
+  return CommandStatus::kAccepted;
+}
+
+void Supervisor::end_move(MoveOutcome outcome, double t_s) noexcept {
+  move_.outcome = outcome;
+  move_.t_end_s = t_s;
+  move_.O_T_end = record_.O_T;
+  move_.tip_error_m = (move_.O_T_target - record_.O_T).norm();
+  if (mode_ == Mode::kAdjustment) {
+    capture_lock();  // hold where the move ended
+    mode_ = Mode::kLocked;
+  }
+}
+
+void Supervisor::update_move(double t_s, double dt_s) noexcept {
+  const TargetingConfig& tc = config_.targeting;
+  const double elapsed = t_s - move_.t_start_s;
+  const double tip_error = (move_.O_T_target - record_.O_T).norm();
+  if (tip_error <= 0.5e-3) {
+    if (!within_half_mm_) move_.time_to_half_mm_s = elapsed;
+    within_half_mm_ = true;
+  } else {
+    within_half_mm_ = false;
+    move_.time_to_half_mm_s = std::numeric_limits<double>::quiet_NaN();
+  }
+  if (!J_invertible_) return end_move(MoveOutcome::kIllConditioned, t_s);
+  bool within = false;
+  if (move_.law == TipLaw::kOpenLoop) {
+    // Eq. 4, re-evaluated with the latest J.
+    move_.O_W_goal = move_.O_W_start + O_J_inverse_ * (move_.O_T_target - move_.O_T_start);
+    if (!((move_.O_W_goal - move_.O_W_start).norm() <= tc.max_wrist_step_m))
+      return end_move(MoveOutcome::kIllConditioned, t_s);
+    setpoint_.set_goal(move_.O_W_goal);
+    record_.O_W_setpoint = setpoint_.step(dt_s);
+    record_.O_T_setpoint = move_.O_T_target;
+    within = setpoint_.arrived() && (record_.O_W - move_.O_W_goal).norm() <= move_request_.tolerance_m;
+  } else {
+    record_.O_T_setpoint = tip_setpoint_.step(dt_s);
+    within = tip_setpoint_.arrived() && tip_error <= move_request_.tolerance_m;
+  }
+  dwell_s_ = within ? dwell_s_ + dt_s : 0.0;
+  if (dwell_s_ >= tc.dwell_s) return end_move(MoveOutcome::kArrived, t_s);
+  if (elapsed >= move_request_.timeout_s) return end_move(MoveOutcome::kTimeout, t_s);
+}
+
+Eigen::Vector3d Supervisor::closed_loop_force(double dt_s, const Eigen::Vector3d& O_v_W, bool integrate) noexcept {
+  // Eq. 18: the tip error mapped to W by J^-1, PI on it, damping on the velocity error.
+  const WristImpedanceGains& g = config_.targeting.closed_loop;
+  const Eigen::Vector3d e_W = O_J_inverse_ * (record_.O_T_setpoint - record_.O_T);
+  if (integrate && g.integral_gain_n_m_s > 0.0) {
+    const double bound = g.integral_force_limit_n / g.integral_gain_n_m_s;
+    tip_integral_ = (tip_integral_ + e_W * dt_s).cwiseMax(-bound).cwiseMin(bound);
+  }
+  const Eigen::Vector3d O_v_W_desired = O_J_inverse_ * tip_setpoint_.velocity();
+  record_.O_W_setpoint = record_.O_W + e_W;
+  return g.stiffness_n_m * e_W + g.integral_gain_n_m_s * tip_integral_ + g.damping_n_s_m * (O_v_W_desired - O_v_W);
 }
 
 TickStatus Supervisor::tick(double t_s) noexcept {
@@ -240,9 +414,12 @@ TickStatus Supervisor::tick(double t_s) noexcept {
   update_kinematics();
   record_.qd_filtered = velocity_.update(state_.q_active, dt);
   const Eigen::Vector3d O_v_W = J_W_ * record_.qd_filtered;
+  run_estimator();
 
   Eigen::Vector3d O_force = Eigen::Vector3d::Zero();
   const bool integrate = !limited_last_tick_;
+  record_.O_T_setpoint = record_.O_T;
+  if (mode_ == Mode::kAdjustment && move_active()) update_move(t_s, dt);  // may end the move: LOCKED
   switch (mode_) {
     case Mode::kFree:
       record_.O_W_setpoint = record_.O_W;
@@ -253,8 +430,12 @@ TickStatus Supervisor::tick(double t_s) noexcept {
       O_force = impedance_.force(O_W_locked_, Eigen::Vector3d::Zero(), record_.O_W, O_v_W, dt, integrate);
       break;
     case Mode::kAdjustment:
-      record_.O_W_setpoint = setpoint_.step(dt);
-      O_force = impedance_.force(record_.O_W_setpoint, setpoint_.velocity(), record_.O_W, O_v_W, dt, integrate);
+      if (move_active() && move_.law == TipLaw::kClosedLoop) {
+        O_force = closed_loop_force(dt, O_v_W, integrate);
+      } else {
+        if (!move_active()) record_.O_W_setpoint = setpoint_.step(dt);  // open loop stepped it in update_move
+        O_force = impedance_.force(record_.O_W_setpoint, setpoint_.velocity(), record_.O_W, O_v_W, dt, integrate);
+      }
       break;
     default:
       break;
@@ -279,6 +460,8 @@ TickStatus Supervisor::tick(double t_s) noexcept {
   record_.mode = mode_;
   record_.fault = fault_;
   record_.status = status;
+  record_.move = move_.outcome;
+  if (estimator_) record_.I_J = estimator_->J();
   return status;
 }
 

@@ -9,9 +9,24 @@ void Trajectory::resize(Eigen::Index n) {
   mode.resize(n);
   status.resize(n);
   fault.resize(n);
-  for (MatrixX3dRowMajor* m : {&q_active, &qd_filtered, &q_passive, &O_W, &O_T, &O_W_setpoint, &O_force_at_W,
+  move.resize(n);
+  I_J.resize(n, 9);
+  for (MatrixX3dRowMajor* m : {&q_active, &qd_filtered, &q_passive, &O_W, &O_T, &O_W_setpoint, &O_T_setpoint, &O_force_at_W,
                                &tau_requested, &tau_command, &O_W_true, &O_T_true, &O_external_force})
     m->resize(n, 3);
+}
+
+void Trajectory::truncate(Eigen::Index n) {
+  if (n >= size()) return;
+  t_s.conservativeResize(n);
+  mode.conservativeResize(n);
+  status.conservativeResize(n);
+  fault.conservativeResize(n);
+  move.conservativeResize(n);
+  I_J.conservativeResize(n, 9);
+  for (MatrixX3dRowMajor* m : {&q_active, &qd_filtered, &q_passive, &O_W, &O_T, &O_W_setpoint, &O_T_setpoint,
+                               &O_force_at_W, &tau_requested, &tau_command, &O_W_true, &O_T_true, &O_external_force})
+    m->conservativeResize(n, 3);
 }
 
 void Trajectory::store(Eigen::Index k, const TickRecord& r, const Eigen::Vector3d& W_true,
@@ -20,12 +35,16 @@ void Trajectory::store(Eigen::Index k, const TickRecord& r, const Eigen::Vector3
   mode(k) = static_cast<int>(r.mode);
   status(k) = static_cast<int>(r.status);
   fault(k) = static_cast<int>(r.fault);
+  move(k) = static_cast<int>(r.move);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) I_J(k, 3 * i + j) = r.I_J(i, j);
   q_active.row(k) = r.q_active.transpose();
   qd_filtered.row(k) = r.qd_filtered.transpose();
   q_passive.row(k) = r.q_passive.transpose();
   O_W.row(k) = r.O_W.transpose();
   O_T.row(k) = r.O_T.transpose();
   O_W_setpoint.row(k) = r.O_W_setpoint.transpose();
+  O_T_setpoint.row(k) = r.O_T_setpoint.transpose();
   O_force_at_W.row(k) = r.O_force_at_W.transpose();
   tau_requested.row(k) = r.tau_requested.transpose();
   tau_command.row(k) = r.tau_command.transpose();
@@ -46,6 +65,20 @@ Trajectory SimSession::run(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3
   out.resize(n_ticks);
   run_into(n_ticks, O_external_force, out, 0);
   return out;
+}
+
+Trajectory SimSession::run_until_move_ends(Eigen::Index max_ticks) {
+  if (max_ticks < 0) throw ConfigError("SimSession.run_until_move_ends: max_ticks must be >= 0");
+  Trajectory full;
+  full.resize(max_ticks);
+  const MatrixX3dRowMajor keep(0, 3);
+  Eigen::Index done = 0;
+  while (done < max_ticks && supervisor_.move_active()) {
+    run_into(1, keep, full, done);
+    ++done;
+  }
+  full.truncate(done);
+  return full;
 }
 
 void SimSession::run_into(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force,

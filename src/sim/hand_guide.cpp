@@ -65,6 +65,10 @@ EnvironmentStatus HandGuidedEnvironment::evaluate(double t_s, const Eigen::Vecto
   W_previous_ = O_W;
   t_previous_ = t_s;
   has_previous_ = true;
+  if (grip_.release_at_end && t_s > path_end_s()) {
+    last_hand_force_.setZero();
+    return status;
+  }
   Eigen::Vector3d hand = grip_.stiffness_n_m * (hand_target(t_s) - O_W) +
                          grip_.damping_n_s_m * (hand_target_velocity(t_s) - v_W);
   const double magnitude = hand.norm();

@@ -38,6 +38,12 @@ TEST(HandGuidedEnvironment, ForceIsBoundedAndAddsToTheInnerOne) {
   EXPECT_EQ(hand.evaluate(0.0, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitX(), sample), EnvironmentStatus::kOk);
   EXPECT_NEAR(hand.last_hand_force().norm(), 7.0, 1e-12);
   EXPECT_TRUE(sample.O_force_on_wrist_n.isApprox(Eigen::Vector3d(7.0, 0, 100.0)));
+  // A hand that lets go at the end of its path: only the inner force remains.
+  grip.release_at_end = true;
+  HandGuidedEnvironment letting_go(spring, path, 0.0, 0.01, grip);
+  EXPECT_EQ(letting_go.evaluate(0.5, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitX(), sample), EnvironmentStatus::kOk);
+  EXPECT_EQ(letting_go.last_hand_force(), Eigen::Vector3d::Zero());
+  EXPECT_TRUE(sample.O_force_on_wrist_n.isApprox(Eigen::Vector3d(0, 0, 100.0)));
 }
 
 TEST(HandGuidedEnvironment, InFreeModeWFollowsTheHand) {

@@ -12,7 +12,7 @@ import freewrist as fw
 import freewrist.scenarios as scenarios
 from freewrist.scenarios import ScenarioError
 
-BUILT_IN = ["foam_phantom", "free_space", "rectum", "trocar", "vagina"]
+BUILT_IN = ["foam_phantom", "free_space", "rectum", "targeting_phantom", "trocar", "vagina"]
 
 
 def test_available_lists_the_built_ins_shipped_in_the_package():
@@ -31,9 +31,11 @@ def test_every_built_in_loads_with_its_metadata(name):
     assert s.description
     assert s.source.name == f"{name}.toml"
     assert s.probe_length == pytest.approx(fw.ApolloModel().probe_length)
-    # The patient frame: 0.2 m from the nominal W along the nominal probe axis,
+    # The patient frame: 0.2 m from the nominal W along the nominal probe axis
+    # (0.11 m on the targeting bench, where the probe goes in deeper),
     # with the insertion frame's axes (x_I = -y_O, y_I = x_O, z_I = z_O).
-    np.testing.assert_allclose(s.frame.origin, s.nominal_wrist + fw.WRIST_TO_ORIFICE * s.nominal_axis, atol=1e-15)
+    depth = 0.11 if name == "targeting_phantom" else fw.WRIST_TO_ORIFICE
+    np.testing.assert_allclose(s.frame.origin, s.nominal_wrist + depth * s.nominal_axis, atol=1e-15)
     np.testing.assert_allclose(s.frame.R_OP, [[0, 1, 0], [-1, 0, 0], [0, 0, 1]], atol=1e-15)
     np.testing.assert_allclose(s.nominal_wrist, [0.1915, 0.0, -0.1393], atol=1e-3)
     if name == "free_space":
@@ -42,7 +44,8 @@ def test_every_built_in_loads_with_its_metadata(name):
         assert isinstance(s.environment, fw.TissueEnvironment)
         eq = s.environment.equilibrium(s.nominal_wrist, s.nominal_axis)
         assert eq.status == fw.EnvironmentStatus.OK
-        assert np.degrees(np.arccos(np.clip(eq.axis @ s.nominal_axis, -1, 1))) < 1.0  # near the nominal axis
+        # near the nominal axis (the probe weight tilts it by ~1 deg on the deeper bench)
+        assert np.degrees(np.arccos(np.clip(eq.axis @ s.nominal_axis, -1, 1))) < 1.5
 
 
 def test_elements_are_named_and_placed_in_the_patient_frame():

@@ -29,6 +29,26 @@ struct SetpointLimits {
   void validate(const char* owner) const;
 };
 
+/// Gains and limits of the tip laws (in ControllerConfig).
+struct TargetingConfig {
+  /// Eq. 18 gains, acting on J^-1 e_T (a W-space error): same scale as LOCKED.
+  WristImpedanceGains closed_loop;
+  /// The tip set-point of the closed loop: J^-1 multiplies its speed at W
+  /// (x4 laterally for a lever arm of -0.25), hence a slow tip.
+  SetpointLimits tip_setpoint{0.004, 0.02};
+  /// The time a move must stay within tolerance to count as arrived.
+  double dwell_s = 0.2;
+  /// A move that would take W further than this from where it starts is
+  /// refused (J^-1 too large: a tiny J would command a large step).
+  double max_wrist_step_m = 0.06;
+  /// J with a singular value below this is refused / stops a move.
+  double min_singular_value = 0.05;
+  /// The estimator runs every this many ticks (10 ms at 1 kHz, as the paper).
+  int estimator_decimation = 10;
+
+  void validate(const char* owner) const;
+};
+
 struct ControllerConfig {
   double period_s = 1e-3;  // the 1 kHz torque loop
   WristImpedanceGains impedance;
@@ -42,6 +62,7 @@ struct ControllerConfig {
   Eigen::Vector3d torque_rate_limit_nm_s = Eigen::Vector3d::Constant(300.0);
   double torque_limit_scale = 1.0;
   SetpointLimits adjustment;
+  TargetingConfig targeting;
 
   /// Throws ConfigError naming the first invalid field.
   void validate() const;

@@ -13,11 +13,15 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 
 #include <Eigen/Core>
 
 #include "freewrist/control/controller_config.hpp"
 #include "freewrist/control/laws.hpp"
+#include "freewrist/control/targeting.hpp"
+#include "freewrist/estimation/estimator.hpp"
+#include "freewrist/estimation/insertion_frame.hpp"
 #include "freewrist/hal/joint_backend.hpp"
 #include "freewrist/kinematics/kinematics.hpp"
 #include "freewrist/model/apollo_model.hpp"
@@ -47,6 +51,10 @@ enum class CommandStatus : int {
   kRejectedDisabled = 2,    // enable() first
   kRejectedInvalid = 3,     // not a mode you can request, or a non-finite target
   kBackendError = 4,        // the backend refused a lifecycle step
+  kRejectedNoEstimator = 5,       // a tip move needs an attached estimator of J
+  kRejectedOutsideWorkspace = 6,  // the tip target is outside the workspace (or non-finite)
+  kRejectedIllConditioned = 7,    // J is too ill-conditioned to invert safely
+  kRejectedStepTooLarge = 8,      // J^-1 would send W further than max_wrist_step_m
 };
 
 enum class TickStatus : int {
@@ -73,9 +81,12 @@ struct TickRecord {
   Eigen::Vector3d O_W = Eigen::Vector3d::Zero();
   Eigen::Vector3d O_T = Eigen::Vector3d::Zero();
   Eigen::Vector3d O_W_setpoint = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_T_setpoint = Eigen::Vector3d::Zero();   // closed-loop tip set-point (else T)
   Eigen::Vector3d O_force_at_W = Eigen::Vector3d::Zero();   // the law's Cartesian force
   Eigen::Vector3d tau_requested = Eigen::Vector3d::Zero();  // before the safety filter
   Eigen::Vector3d tau_command = Eigen::Vector3d::Zero();    // what was written
+  Eigen::Matrix3d I_J = Eigen::Matrix3d::Identity();        // the estimate of J (insertion frame)
+  MoveOutcome move = MoveOutcome::kNone;                    // of the current / last tip move
 };
 
 class Supervisor {
@@ -98,6 +109,37 @@ class Supervisor {
   /// supervisor then goes to DISABLED (enable() again to move).
   CommandStatus recover(double t_s);
 
+  // ---- estimation and tip targeting (configuration / between ticks) ----------------
+  /// The estimator of J (insertion frame) updated every targeting.estimator_decimation
+  /// ticks in the enabled modes; nullptr detaches. It must outlive its attachment.
+  void attach_estimator(JacobianEstimator* estimator) noexcept;
+  /// The same, the supervisor sharing the estimator's ownership (for Python).
+  void attach_estimator(std::shared_ptr<JacobianEstimator> estimator) noexcept;
+  JacobianEstimator* estimator() const noexcept { return estimator_; }
+  /// The frame the estimator works in; enable() captures it from the probe
+  /// (insertion_frame_from_probe). Changing it restarts the estimator's sequence.
+  void set_insertion_frame(const InsertionFrame& frame) noexcept;
+  /// The insertion frame of the probe as it is now (y along W -> T).
+  void capture_insertion_frame();
+  const InsertionFrame& insertion_frame() const noexcept { return frame_; }
+  /// Where tip targets may be. Default (and at each enable()): the paper's
+  /// 40 deg cone around the probe with its apex at the nominal orifice, no tip
+  /// mobility limit. Throws ConfigError for an invalid workspace.
+  void set_workspace(const TargetingWorkspace& workspace);
+  const TargetingWorkspace& workspace() const noexcept { return workspace_; }
+  /// Start moving the tip to a target (ADJUSTMENT). Refused with a status,
+  /// the robot then LOCKED where it is, for: no estimator, a target outside
+  /// the workspace or non-finite, a J too ill-conditioned, a W step too large.
+  CommandStatus start_tip_move(const TipMoveRequest& request);
+  const MoveResult& move_result() const noexcept { return move_; }
+  /// Why the last refused tip move was outside the workspace (kInside otherwise).
+  WorkspaceCheck last_workspace_check() const noexcept { return last_workspace_check_; }
+  bool move_active() const noexcept { return move_.outcome == MoveOutcome::kActive; }
+  /// J in the base frame and its safe inverse (refreshed at each estimator update).
+  const Eigen::Matrix3d& jacobian_in_base() const noexcept { return O_J_; }
+  const Eigen::Matrix3d& jacobian_inverse_in_base() const noexcept { return O_J_inverse_; }
+  std::uint64_t estimator_updates() const noexcept { return estimator_updates_; }
+
   // ---- the real-time cycle -------------------------------------------------------
   TickStatus tick(double t_s) noexcept;
 
@@ -117,6 +159,12 @@ class Supervisor {
   void latch_fault(FaultCause cause) noexcept;
   void write_safe_output(double t_s) noexcept;
   void capture_lock() noexcept;
+  void refresh_jacobian() noexcept;
+  void run_estimator() noexcept;
+  void update_move(double t_s, double dt_s) noexcept;
+  Eigen::Vector3d closed_loop_force(double dt_s, const Eigen::Vector3d& O_v_W, bool integrate) noexcept;
+  void end_move(MoveOutcome outcome, double t_s) noexcept;
+  CommandStatus refuse_move(CommandStatus why);
 
   JointBackend& backend_;
   ControllerConfig config_;
@@ -133,6 +181,25 @@ class Supervisor {
   Eigen::Matrix3d J_W_ = Eigen::Matrix3d::Identity();
   Eigen::Vector3d tau_gravity_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d O_W_locked_ = Eigen::Vector3d::Zero();
+  // estimation
+  JacobianEstimator* estimator_ = nullptr;
+  std::shared_ptr<JacobianEstimator> estimator_owner_;  // set only by the shared overload
+  InsertionFrame frame_;
+  int ticks_since_estimate_ = 0;
+  std::uint64_t estimator_updates_ = 0;
+  Eigen::Matrix3d O_J_ = Eigen::Matrix3d::Identity();
+  Eigen::Matrix3d O_J_inverse_ = Eigen::Matrix3d::Identity();
+  bool J_invertible_ = true;
+  // tip targeting
+  TargetingWorkspace workspace_;
+  bool workspace_from_user_ = false;
+  TipMoveRequest move_request_;
+  MoveResult move_;
+  SetpointGenerator tip_setpoint_;
+  Eigen::Vector3d tip_integral_ = Eigen::Vector3d::Zero();
+  double dwell_s_ = 0.0;
+  bool within_half_mm_ = false;
+  WorkspaceCheck last_workspace_check_ = WorkspaceCheck::kInside;
   double t_last_ = 0.0;
   bool has_last_t_ = false;
   bool limited_last_tick_ = false;

@@ -21,12 +21,16 @@ struct Trajectory {
   Eigen::VectorXi mode;    // Mode as int
   Eigen::VectorXi status;  // TickStatus as int
   Eigen::VectorXi fault;   // FaultCause as int
+  Eigen::VectorXi move;    // MoveOutcome as int
   MatrixX3dRowMajor q_active, qd_filtered, q_passive;
-  MatrixX3dRowMajor O_W, O_T, O_W_setpoint, O_force_at_W;
+  MatrixX3dRowMajor O_W, O_T, O_W_setpoint, O_T_setpoint, O_force_at_W;
+  Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> I_J;  // the estimate, row-major 3x3 per row
   MatrixX3dRowMajor tau_requested, tau_command;
   MatrixX3dRowMajor O_W_true, O_T_true, O_external_force;  // ground truth of the simulator
 
   void resize(Eigen::Index n);
+  /// Keeps the first n rows.
+  void truncate(Eigen::Index n);
   Eigen::Index size() const { return t_s.size(); }
   /// Stores tick k. No allocation (the arrays are presized).
   void store(Eigen::Index k, const TickRecord& record, const Eigen::Vector3d& O_W_true,
@@ -52,6 +56,8 @@ class SimSession {
   /// Throws ConfigError for a wrong shape or a non-finite force.
   Trajectory run(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force);
   Trajectory run(Eigen::Index n_ticks);
+  /// Runs until the current tip move ends (or max_ticks), returning only the ticks run.
+  Trajectory run_until_move_ends(Eigen::Index max_ticks);
   /// The same into a caller's presized trajectory, from row `offset`.
   void run_into(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force,
                 Trajectory& out, Eigen::Index offset);

@@ -20,6 +20,8 @@ struct HandGrip {
   double damping_n_s_m = 20.0;
   /// The hand's force is bounded, as a real hand's is.
   double max_force_n = 20.0;
+  /// Let go of the probe once the path is over (then the robot holds it alone).
+  bool release_at_end = false;
 
   void validate() const;  // ConfigError naming the field
 };

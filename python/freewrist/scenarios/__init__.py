@@ -32,7 +32,8 @@ from .. import _core as core
 from .. import tissue as _tissue
 from .schema import ScenarioError, validate
 
-__all__ = ["Scenario", "PatientFrame", "ScenarioError", "available", "load", "data_dir", "nominal_frame"]
+__all__ = ["Scenario", "PatientFrame", "ScenarioError", "available", "build", "load", "read_raw", "data_dir",
+           "nominal_frame"]
 
 _DATA = Path(__file__).resolve().parent / "data"
 
@@ -121,6 +122,23 @@ class Scenario:
         axis = self.equilibrium_axis(W) if axis is None else axis
         return _tissue.interaction_matrix(self.environment, W, axis, self.probe_length, R_IO=self.R_IO, step=step)
 
+    def workspace(self) -> core.TargetingWorkspace:
+        """Where tip targets may be (the [workspace] table; defaults: the paper's 40 deg cone, no tip limit).
+
+        The cone's apex is the orifice point (the patient frame's origin), its
+        axis the canal axis y_P; the tip's mobility is centred on the nominal tip.
+        """
+        spec = self.data.get("workspace") or {}
+        ws = core.TargetingWorkspace()
+        ws.apex = self.frame.origin
+        ws.axis = self.frame.R_OP[:, 1]
+        ws.half_angle = math.radians(spec.get("cone_half_angle_deg", 20.0))
+        ws.max_depth = spec.get("max_depth_m", 0.20)
+        ws.tip_rest = self.nominal_wrist + self.probe_length * np.asarray(self.nominal_axis)
+        ws.tip_mobility_radius = spec.get("tip_mobility_radius_m", 0.0)
+        ws.validate()
+        return ws
+
     def reload(self) -> "Scenario":
         """A fresh copy (new environment, initial state) of the same file."""
         return load(self.source)
@@ -162,11 +180,24 @@ def load(name_or_path, model: core.ApolloModel | None = None) -> Scenario:
     (file, field, reason) for an invalid file.
     """
     path = _resolve(name_or_path)
+    return build(read_raw(path), path, model)
+
+
+def read_raw(name_or_path) -> dict:
+    """The scenario file as parsed TOML (not yet validated): to derive variants from."""
+    path = _resolve(name_or_path)
     try:
         with open(path, "rb") as f:
-            raw = tomllib.load(f)
+            return tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(path, "(syntax)", str(e)) from None
+
+
+def build(raw: dict, path, model: core.ApolloModel | None = None) -> Scenario:
+    """Validate scenario data (as read_raw returns it, possibly modified) and build its environment.
+
+    ``path`` names the data in errors (a file, or a label such as "patient 7").
+    """
     data = validate(raw, path)
     robot = core.ApolloModel() if model is None else model
     frame_spec = data["frame"] or {"wrist_to_origin_m": None, "offset_m": [0.0, 0.0, 0.0]}

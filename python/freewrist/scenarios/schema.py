@@ -247,6 +247,14 @@ SCENARIO = Table(
                 "source": Str(),
             }
         ),
+        "workspace": Table(
+            {
+                "cone_half_angle_deg": Num(default=20.0, min=0.0, min_exclusive=True, max=89.0),
+                "max_depth_m": Num(default=0.20, min=0.0, min_exclusive=True),
+                "tip_mobility_radius_m": Num(default=0.0, min=0.0),
+                "source": Str(),
+            }
+        ),
         "ring": TableArray(RING),
         "point_contact": TableArray(POINT_CONTACT),
         "trocar": Table(

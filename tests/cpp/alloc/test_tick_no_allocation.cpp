@@ -7,7 +7,9 @@
 
 #include "alloc/alloc_counter.hpp"
 #include "freewrist/control/supervisor.hpp"
+#include "freewrist/estimation/broyden_estimator.hpp"
 #include "freewrist/sim/sim_backend.hpp"
+#include "freewrist/sim/tissue.hpp"
 
 namespace freewrist {
 namespace {
@@ -60,6 +62,42 @@ TEST(NoAllocation, FaultPathAllocatesNothing) {
   for (int k = 2; k < 1000; ++k) supervisor.tick(k * 1e-3);
   EXPECT_EQ(counter.allocations(), 0u);
   EXPECT_EQ(supervisor.mode(), Mode::kFault);
+}
+
+TEST(NoAllocation, TicksWithTheEstimatorAndTipMovesAllocateNothing) {
+  // The full loop of the product: tissue (a trocar), estimator every 10 ticks,
+  // open-loop and closed-loop tip moves.
+  const Eigen::Vector3d W0 = Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad());
+  TissueEnvironmentConfig tissue_config;
+  auto tissue = std::make_shared<TissueEnvironment>(tissue_config);
+  TrocarConfig trocar;
+  trocar.fulcrum_m = W0 + 0.2 * NominalPose::probe_axis_in_base();
+  tissue->set_trocar(trocar);
+  SimBackend backend{SimBackendConfig{}, tissue};
+  Supervisor supervisor(backend, ApolloModel{}, ControllerConfig{});
+  ASSERT_EQ(supervisor.enable(0.0), CommandStatus::kAccepted);
+  BroydenEstimator broyden(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal());
+  supervisor.attach_estimator(&broyden);
+  int k = 0;
+  const auto run = [&](int ticks) {
+    for (int i = 0; i < ticks; ++i) supervisor.tick(++k * 1e-3);
+  };
+  run(20);
+  TipMoveRequest request;
+  request.O_T_target = supervisor.last_tick().O_T + supervisor.insertion_frame().vector_to_base(
+                                                        Eigen::Vector3d(0.002, 0.0, -0.001));
+  ASSERT_EQ(supervisor.start_tip_move(request), CommandStatus::kAccepted);
+  testing::AllocationCounter counter;
+  run(4000);  // open loop
+  const std::size_t open_loop = counter.allocations();
+  request.law = TipLaw::kClosedLoop;
+  ASSERT_EQ(supervisor.start_tip_move(request), CommandStatus::kAccepted);
+  testing::AllocationCounter counter2;
+  run(6000);  // closed loop
+  EXPECT_EQ(open_loop, 0u);
+  EXPECT_EQ(counter2.allocations(), 0u);
+  EXPECT_GT(broyden.health().updates_applied, 10u);
+  EXPECT_NE(supervisor.mode(), Mode::kFault);
 }
 
 }  // namespace

@@ -1,0 +1,62 @@
+// The full simulated 1 kHz closed loop in C++ (backend physics, tissue,
+// supervisor, estimator every 10 ticks), in simulated seconds per wall second,
+// against the same session in free space without an estimator (the reference,
+// measured in the same run). Run: build/cmake/bench/bench_session
+#include <benchmark/benchmark.h>
+
+#include <memory>
+
+#include "freewrist/estimation/broyden_estimator.hpp"
+#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/tissue.hpp"
+
+namespace {
+
+using namespace freewrist;
+
+std::shared_ptr<WristEnvironment> two_rings() {
+  // foam_phantom-like: two faces 4 cm apart around the orifice 0.2 m from W.
+  const Eigen::Vector3d W0 = Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad());
+  const Eigen::Vector3d u = NominalPose::probe_axis_in_base();
+  auto env = std::make_shared<TissueEnvironment>(TissueEnvironmentConfig{});
+  for (double depth : {0.18, 0.22}) {
+    RingConfig ring;
+    ring.anchor.rest_point_m = W0 + depth * u;
+    ring.law.stiffness_n_m = Eigen::Vector3d(400.0, 0.0, 400.0).asDiagonal();
+    env->add_ring(ring);
+  }
+  return env;
+}
+
+void run_session(benchmark::State& state, std::shared_ptr<WristEnvironment> env, bool with_estimator, bool moving) {
+  SimSession session(SimBackendConfig{}, ApolloModel{}, ControllerConfig{}, env);
+  session.enable();
+  auto broyden = std::make_shared<BroydenEstimator>(Eigen::Vector3d(-0.25, 1.0, -0.25).asDiagonal());
+  if (with_estimator) session.supervisor().attach_estimator(broyden);
+  if (moving) session.supervisor().request_mode(Mode::kAdjustment);
+  constexpr Eigen::Index kTicks = 1000;  // one simulated second per iteration
+  Trajectory out;
+  out.resize(kTicks);
+  const MatrixX3dRowMajor keep(0, 3);
+  double sign = 1.0;
+  for (auto _ : state) {
+    if (moving) {
+      session.supervisor().set_wrist_goal(session.supervisor().last_tick().O_W + Eigen::Vector3d(0, 0.005 * sign, 0));
+      sign = -sign;
+    }
+    session.run_into(kTicks, keep, out, 0);
+    benchmark::DoNotOptimize(out.tau_command.data());
+  }
+  state.counters["sim_s_per_wall_s"] = benchmark::Counter(static_cast<double>(state.iterations()),
+                                                          benchmark::Counter::kIsRate);
+}
+
+void BM_SessionFreeSpaceNoEstimator(benchmark::State& state) { run_session(state, nullptr, false, true); }
+BENCHMARK(BM_SessionFreeSpaceNoEstimator)->Unit(benchmark::kMillisecond);
+
+void BM_SessionTissueWithEstimator(benchmark::State& state) { run_session(state, two_rings(), true, true); }
+BENCHMARK(BM_SessionTissueWithEstimator)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,96 @@
+// Tip targeting (DESIGN.md §3, the paper's Eq. 4 and Eq. 18): moving the
+// probe tip T to a biopsy target with an estimate of the interaction matrix
+// J (v_T = J v_W) while the orifice deforms.
+//
+//   open loop (Eq. 4):   W_goal = W_0 + J^-1 (T_d - T_0), re-evaluated each
+//                        time J updates; W follows a smooth set-point to it.
+//   closed loop (Eq. 18): f_W = k_p J^-1 e_T + k_i int(J^-1 e_T) - k_d v_W,
+//                        e_T = T_d(t) - T, T_d(t) a smooth tip set-point;
+//                        tau = tau_grav + J_W^T f_W.
+//
+// J comes from a JacobianEstimator in the insertion frame; it is mapped to the
+// base frame with the supervisor's InsertionFrame. J^-1 is the estimator's
+// safe (clamped) inverse. All vectors here are in the base frame (O_).
+#pragma once
+
+#include <Eigen/Core>
+
+#include "freewrist/control/controller_config.hpp"
+#include "freewrist/control/laws.hpp"
+
+namespace freewrist {
+
+enum class TipLaw : int {
+  kOpenLoop = 0,    // Eq. 4
+  kClosedLoop = 1,  // Eq. 18
+};
+
+enum class MoveOutcome : int {
+  kNone = 0,            // no move yet
+  kActive = 1,          // under way
+  kArrived = 2,         // within tolerance for the dwell time
+  kTimeout = 3,         // not arrived in time
+  kFault = 4,           // the supervisor faulted during the move
+  kIllConditioned = 5,  // J became too ill-conditioned to invert safely: stopped
+  kAborted = 6,         // another mode was requested
+};
+
+enum class WorkspaceCheck : int {
+  kInside = 0,
+  kNonFinite = 1,
+  kOutsideCone = 2,          // the probe would leave the cone of allowed orientations
+  kOutsideDepth = 3,         // beyond the truncation of the cone
+  kOutsideTipMobility = 4,   // beyond the tip's anatomical mobility (the cervix)
+};
+
+const char* to_string(TipLaw law);
+const char* to_string(MoveOutcome outcome);
+const char* to_string(WorkspaceCheck check);
+
+/// Where a tip target may be (the paper, Sec. 2): a truncated cone of 40 deg
+/// top angle with its apex at the insertion point, and a small mobility of the
+/// tip around its rest position (1 cm radius at the cervix).
+struct TargetingWorkspace {
+  Eigen::Vector3d O_apex = Eigen::Vector3d::Zero();     // the insertion point
+  Eigen::Vector3d O_axis = Eigen::Vector3d::UnitX();    // cone axis, into the patient (unit)
+  double half_angle_rad = 20.0 * 3.14159265358979323846 / 180.0;
+  double min_depth_m = 0.0;   // along the axis from the apex
+  double max_depth_m = 0.20;
+  Eigen::Vector3d O_tip_rest = Eigen::Vector3d::Zero();
+  double tip_mobility_radius_m = 0.01;  // <= 0: not limited (a bench phantom)
+
+  /// The cone around the current probe (apex wrist_to_apex_m from W along it),
+  /// the tip's rest position at T.
+  static TargetingWorkspace around_probe(const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_T,
+                                         double wrist_to_apex_m, double tip_mobility_radius_m);
+  void validate() const;  // ConfigError naming the field
+  WorkspaceCheck check(const Eigen::Vector3d& O_T_target) const noexcept;
+};
+
+struct TipMoveRequest {
+  Eigen::Vector3d O_T_target = Eigen::Vector3d::Zero();
+  TipLaw law = TipLaw::kOpenLoop;
+  /// Arrival: closed loop |T - T_target| <= tolerance; open loop (which cannot
+  /// see the tip error) |W - W_goal| <= tolerance with its set-point arrived.
+  double tolerance_m = 0.1e-3;
+  double timeout_s = 20.0;
+};
+
+struct MoveResult {
+  MoveOutcome outcome = MoveOutcome::kNone;
+  TipLaw law = TipLaw::kOpenLoop;
+  double t_start_s = 0.0;
+  double t_end_s = 0.0;
+  Eigen::Vector3d O_T_start = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_T_target = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_T_end = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_W_start = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_W_goal = Eigen::Vector3d::Zero();  // open loop: the last goal of W
+  /// |T_end - T_target| (the full 3-D error).
+  double tip_error_m = 0.0;
+  /// From the start to the instant |T - T_target| entered 0.5 mm for good; NaN if it never did.
+  double time_to_half_mm_s = 0.0;
+  int estimator_updates = 0;  // J updates applied during the move
+};
+
+}  // namespace freewrist

@@ -1,0 +1,111 @@
+"""Tip targeting from Python: refusals, the paper's protocols on the simulator, the report."""
+
+import math
+
+import numpy as np
+import pytest
+
+import freewrist as fw
+from freewrist.cli import main
+from freewrist.experiments import monte_carlo, targeting
+
+
+def test_refusals_have_a_status_and_the_robot_holds():
+    rig = targeting.make_rig(fw.FixedEstimator(np.diag([-1.2, 1.0, -1.2])), explore_seed=None)
+    sup = rig.session.supervisor
+    W_locked = np.array(sup.last_tick.O_W_setpoint)
+    T = np.array(sup.last_tick.O_T)
+    assert sup.start_tip_move([np.nan, 0, 0]) == fw.CommandStatus.REJECTED_INVALID
+    assert sup.start_tip_move(T + rig.frame.vector_to_base([0.0, 0.0, 0.09])) == \
+        fw.CommandStatus.REJECTED_OUTSIDE_WORKSPACE
+    assert sup.last_workspace_check == fw.WorkspaceCheck.OUTSIDE_CONE
+    sup.attach_estimator(fw.FixedEstimator(np.diag([-0.01, 1.0, -1.2])))
+    assert sup.start_tip_move(T + rig.frame.vector_to_base([0.001, 0, 0])) == \
+        fw.CommandStatus.REJECTED_ILL_CONDITIONED
+    with pytest.raises(ValueError):
+        sup.start_tip_move([0.0, 0.0])
+    assert sup.mode == fw.Mode.LOCKED
+    tr = rig.session.run(1000)
+    # Still LOCKED at the same set-point: the refusals moved nothing.
+    np.testing.assert_array_equal(tr.O_W_setpoint, np.repeat(W_locked[None, :], 1000, axis=0))
+    assert np.all(tr.mode == int(fw.Mode.LOCKED))
+
+
+def test_supervisor_shares_ownership_of_the_estimator():
+    session = fw.SimSession()
+    session.enable()
+    session.supervisor.attach_estimator(fw.BroydenEstimator(np.diag([-0.3, 1.0, -0.3])))  # no Python name kept
+    import gc
+    gc.collect()
+    session.supervisor.request_mode(fw.Mode.ADJUSTMENT)
+    session.supervisor.set_wrist_goal(session.supervisor.last_tick.O_W + np.array([0.0, 0.01, 0.0]))
+    tr = session.run(2000)  # the estimator still runs (no dangling pointer)
+    assert session.supervisor.estimator_updates > 10
+    assert np.isfinite(tr.I_J).all()
+
+
+@pytest.fixture(scope="module")
+def study():
+    return targeting.run_targeting_study(rounds=3, show_progress=False)
+
+
+def test_broyden_open_loop_accuracy_beats_the_fixed_rcm(study):
+    f11 = study["figure11"]
+    assert f11["broyden"]["summary"]["all"]["moves"] == 24
+    assert f11["fixed-rcm"]["summary"]["all"]["moves"] == 24
+    assert f11["broyden"]["summary"]["all"]["accuracy_percent"] > f11["fixed-rcm"]["summary"]["all"]["accuracy_percent"]
+    for move in f11["broyden"]["moves"]:
+        assert move["outcome"] == "ARRIVED"
+        # the paper's error vs the full 3-D error (which includes the axial part)
+        assert move["error_3d_mm"] >= move["error_mm"] - 1e-9
+    distances = {m["target"]: np.hypot(m["desired_mm"][0], m["desired_mm"][2]) for m in f11["broyden"]["moves"]}
+    assert distances[1] == pytest.approx(20.0) and distances[5] == pytest.approx(20.0 * math.sqrt(2))
+
+
+def test_table2_alam_beats_the_constant_j(study):
+    t2 = study["table2"]
+    assert t2["alam"]["summary"]["all"]["moves"] == 4
+    assert t2["alam"]["summary"]["all"]["error_mm_mean"] < t2["fixed-0.8"]["summary"]["all"]["error_mm_mean"]
+
+
+def test_closed_loop_reaches_a_tenth_of_a_millimetre_and_the_updated_j_is_faster():
+    results = targeting.run_closed_loop_study(show_progress=False)
+    for move in results["broyden"]["moves"]:
+        assert move["outcome"] == "ARRIVED"
+        assert move["final_error_mm"] < 0.1
+    assert results["speedup"] > 2.0
+    assert len(results["broyden"]["centres"]) > 10
+
+
+def test_monte_carlo_is_seeded_and_parallel_runs_equal_serial_ones():
+    a = monte_carlo.run_monte_carlo(patients=2, seed=3, estimators=["kalman", "fixed-nominal"], workers=2,
+                                    show_progress=False)
+    b = monte_carlo.run_monte_carlo(patients=2, seed=3, estimators=["kalman", "fixed-nominal"], workers=1,
+                                    show_progress=False)
+    assert a["results"] == b["results"]
+    assert a["summary"]["fixed-nominal"]["moves"] + a["summary"]["fixed-nominal"]["refused"] == 16
+    other = monte_carlo.run_monte_carlo(patients=2, seed=4, estimators=["fixed-nominal"], workers=1,
+                                        show_progress=False)
+    assert other["results"][0]["true_J"] != a["results"][0]["true_J"]
+
+
+def test_patients_differ_but_stay_valid_scenarios():
+    from freewrist import scenarios
+    Js = [np.array(scenarios.build(monte_carlo.patient_scenario_data(s), f"p{s}").interaction_matrix())
+          for s in range(3)]
+    assert np.std([J[0, 0] for J in Js]) > 0.005
+    for J in Js:
+        assert -0.5 < J[0, 0] < 0 and abs(J[1, 1] - 1.0) < 0.05
+
+
+def test_progress_bar_is_shown(capsys):
+    targeting.run_closed_loop_study(targets=(1,), show_progress=True)
+    err = capsys.readouterr().err
+    assert "closed loop" in err and "2/2" in err
+
+
+def test_targeting_cli_writes_its_outputs(tmp_path, capsys):
+    assert main(["targeting", "--rounds", "1", "--out", str(tmp_path)]) == 0
+    assert "Figure 11" in capsys.readouterr().out
+    assert (tmp_path / "figure11_targeting.png").stat().st_size > 1000
+    assert (tmp_path / "targeting.json").exists()
