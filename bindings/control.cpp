@@ -29,7 +29,8 @@ void bind_control(py::module_& m) {
       .value("BACKEND_WRITE_ERROR", FaultCause::kBackendWriteError)
       .value("NON_FINITE_STATE", FaultCause::kNonFiniteState)
       .value("NON_FINITE_COMMAND", FaultCause::kNonFiniteCommand)
-      .value("CLOCK_NOT_MONOTONIC", FaultCause::kClockNotMonotonic);
+      .value("CLOCK_NOT_MONOTONIC", FaultCause::kClockNotMonotonic)
+      .value("WATCHDOG", FaultCause::kWatchdog);
   py::enum_<CommandStatus>(m, "CommandStatus", "Answer of the supervisor to a command.")
       .value("ACCEPTED", CommandStatus::kAccepted)
       .value("REJECTED_IN_FAULT", CommandStatus::kRejectedInFault)
@@ -105,7 +106,17 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readwrite("dwell", &TargetingConfig::dwell_s)
       .def_readwrite("max_wrist_step", &TargetingConfig::max_wrist_step_m)
       .def_readwrite("min_singular_value", &TargetingConfig::min_singular_value)
-      .def_readwrite("estimator_decimation", &TargetingConfig::estimator_decimation);
+      .def_readwrite("estimator_decimation", &TargetingConfig::estimator_decimation)
+      .def_readwrite("estimator_stale_periods", &TargetingConfig::estimator_stale_periods)
+      .def_property(
+          "fallback_J", [](const TargetingConfig& c) { return Eigen::Matrix3d(c.fallback_J); },
+          [](TargetingConfig& c, const py::object& v) { c.fallback_J = as_matrix3(v, "fallback_J"); },
+          "The fixed model targeting falls back to when the estimator is stale (insertion frame).");
+  py::class_<WatchdogConfig>(m, "WatchdogConfig", "The tick watchdog (periods, fraction of a period, count).")
+      .def(py::init<>())
+      .def_readwrite("max_tick_interval_periods", &WatchdogConfig::max_tick_interval_periods)
+      .def_readwrite("overrun_tolerance", &WatchdogConfig::overrun_tolerance)
+      .def_readwrite("max_consecutive_overruns", &WatchdogConfig::max_consecutive_overruns);
   py::enum_<TickStatus>(m, "TickStatus", "Outcome of one control tick.")
       .value("OK", TickStatus::kOk)
       .value("LIMITED", TickStatus::kLimited)
@@ -132,7 +143,8 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readwrite("velocity_filter_cutoff_hz", &ControllerConfig::velocity_filter_cutoff_hz)
       .def_readwrite("torque_limit_scale", &ControllerConfig::torque_limit_scale)
       .def_readwrite("adjustment", &ControllerConfig::adjustment)
-      .def_readwrite("targeting", &ControllerConfig::targeting);
+      .def_readwrite("targeting", &ControllerConfig::targeting)
+      .def_readwrite("watchdog", &ControllerConfig::watchdog);
   vector3_property(config, "torque_rate_limit", &ControllerConfig::torque_rate_limit_nm_s,
                    "Per-joint torque rate limit, N m/s.");
 
@@ -150,6 +162,7 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readonly("O_T_setpoint", &TickRecord::O_T_setpoint)
       .def_readonly("I_J", &TickRecord::I_J)
       .def_readonly("move", &TickRecord::move)
+      .def_readonly("estimator_fallback", &TickRecord::estimator_fallback)
       .def_readonly("O_force_at_W", &TickRecord::O_force_at_W)
       .def_readonly("tau_requested", &TickRecord::tau_requested)
       .def_readonly("tau_command", &TickRecord::tau_command);
@@ -210,6 +223,8 @@ for the dwell time), timeout or fault; see move_result.)doc")
       .def_property_readonly("jacobian_in_base", &Supervisor::jacobian_in_base)
       .def_property_readonly("jacobian_inverse_in_base", &Supervisor::jacobian_inverse_in_base)
       .def_property_readonly("estimator_updates", &Supervisor::estimator_updates)
+      .def_property_readonly("estimator_fallback", &Supervisor::estimator_fallback)
+      .def_property_readonly("overruns", &Supervisor::overruns)
       .def("tick", &Supervisor::tick, py::arg("t"))
       .def_property_readonly("mode", &Supervisor::mode)
       .def_property_readonly("fault_cause", &Supervisor::fault_cause)

@@ -32,6 +32,14 @@ void WristImpedanceGains::validate(const char* owner) const {
           "must be > 0 when integral_gain_n_m_s > 0 (a PI on position around a mass is not stable)");
 }
 
+void WatchdogConfig::validate(const char* owner) const {
+  require(std::isfinite(max_tick_interval_periods) && max_tick_interval_periods > 1.0, owner,
+          "max_tick_interval_periods", "must be finite and > 1");
+  require(std::isfinite(overrun_tolerance) && overrun_tolerance > 0.0, owner, "overrun_tolerance",
+          "must be finite and > 0");
+  require(max_consecutive_overruns >= 1, owner, "max_consecutive_overruns", "must be >= 1");
+}
+
 void SetpointLimits::validate(const char* owner) const {
   require(positive_finite(max_speed_m_s) && max_speed_m_s <= 0.2, owner, "max_speed_m_s", "must be in (0, 0.2] m/s");
   require(positive_finite(max_acceleration_m_s2) && max_acceleration_m_s2 <= 2.0, owner, "max_acceleration_m_s2",
@@ -50,6 +58,7 @@ void ControllerConfig::validate() const {
           "must be in (0, 1]");
   adjustment.validate("ControllerConfig.adjustment");
   targeting.validate("ControllerConfig.targeting");
+  watchdog.validate("ControllerConfig.watchdog");
 }
 
 // ------------------------------------------------------------------ velocity estimation

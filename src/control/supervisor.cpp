@@ -40,6 +40,7 @@ const char* to_string(FaultCause cause) {
     case FaultCause::kNonFiniteState: return "non_finite_state";
     case FaultCause::kNonFiniteCommand: return "non_finite_command";
     case FaultCause::kClockNotMonotonic: return "clock_not_monotonic";
+    case FaultCause::kWatchdog: return "watchdog";
   }
   return "unknown";
 }
@@ -129,6 +130,7 @@ CommandStatus Supervisor::enable(double t_s) {
   t_last_ = t_s;
   has_last_t_ = true;
   limited_last_tick_ = false;
+  overruns_in_a_row_ = 0;
   capture_lock();
   mode_ = Mode::kLocked;
   record_.mode = mode_;
@@ -225,6 +227,8 @@ void Supervisor::attach_estimator(JacobianEstimator* estimator) noexcept {
   if (estimator != estimator_owner_.get()) estimator_owner_.reset();
   estimator_ = estimator;
   ticks_since_estimate_ = 0;
+  estimator_failures_in_a_row_ = 0;
+  estimator_fallback_ = false;
   if (estimator_) {
     estimator_->begin_sequence();
     refresh_jacobian();
@@ -243,12 +247,14 @@ void Supervisor::capture_insertion_frame() { set_insertion_frame(InsertionFrame:
 
 void Supervisor::refresh_jacobian() noexcept {
   if (!estimator_) return;
-  const Eigen::Matrix3d& I_J = estimator_->J();
+  const TargetingConfig& tc = config_.targeting;
+  const Eigen::Matrix3d& I_J = estimator_fallback_ ? tc.fallback_J : estimator_->J();
   const Eigen::Vector3d singular = linalg::singular_values(I_J);
-  J_invertible_ = singular.allFinite() && singular(2) >= config_.targeting.min_singular_value;
+  J_invertible_ = singular.allFinite() && singular(2) >= tc.min_singular_value;
   O_J_ = frame_.J_to_base(I_J);
   // (R^T J R)^-1 = R^T J^-1 R: the inverse maps like J itself.
-  O_J_inverse_ = frame_.J_to_base(estimator_->safe_inverse(config_.targeting.min_singular_value));
+  O_J_inverse_ = frame_.J_to_base(clamped_inverse(I_J, tc.min_singular_value));
+  record_.I_J = I_J;
 }
 
 void Supervisor::run_estimator() noexcept {
@@ -256,14 +262,20 @@ void Supervisor::run_estimator() noexcept {
   ticks_since_estimate_ = 0;
   const EstimatorStatus status =
       estimator_->update_absolute(frame_.point_to_insertion(record_.O_W), frame_.point_to_insertion(record_.O_T));
-  if (status == EstimatorStatus::kUpdated || status == EstimatorStatus::kSkipped) {
-    // kSkipped can change J too (leaky estimators relax toward their prior).
-    if (status == EstimatorStatus::kUpdated) {
-      ++estimator_updates_;
-      if (move_active()) ++move_.estimator_updates;
-    }
-    refresh_jacobian();
+  // Staleness: the estimate is kept up while samples are used or merely too
+  // small; rejected or reverted samples in a row mean it is not.
+  const bool failed = status == EstimatorStatus::kRejected || status == EstimatorStatus::kReverted;
+  estimator_failures_in_a_row_ = failed ? estimator_failures_in_a_row_ + 1 : 0;
+  const bool stale = estimator_failures_in_a_row_ > config_.targeting.estimator_stale_periods;
+  const bool fallback_changed = stale != estimator_fallback_;
+  estimator_fallback_ = stale;
+  if (status == EstimatorStatus::kUpdated) {
+    ++estimator_updates_;
+    if (move_active()) ++move_.estimator_updates;
   }
+  // kSkipped can change J too (leaky estimators relax toward their prior).
+  if (status == EstimatorStatus::kUpdated || status == EstimatorStatus::kSkipped || fallback_changed)
+    refresh_jacobian();
 }
 
 // ------------------------------------------------------------------ tip targeting
@@ -390,8 +402,15 @@ TickStatus Supervisor::tick(double t_s) noexcept {
   }
 
   if (mode_ != Mode::kFault) {
+    const WatchdogConfig& wd = config_.watchdog;
+    const bool overrun = dt > config_.period_s * (1.0 + wd.overrun_tolerance);
+    overruns_in_a_row_ = overrun ? overruns_in_a_row_ + 1 : 0;
+    overruns_ += overrun ? 1 : 0;
     if (!std::isfinite(t_s) || !(dt > 0.0)) {
       latch_fault(FaultCause::kClockNotMonotonic);
+    } else if (dt > wd.max_tick_interval_periods * config_.period_s ||
+               overruns_in_a_row_ >= wd.max_consecutive_overruns) {
+      latch_fault(FaultCause::kWatchdog);
     } else if (backend_.read(t_s, state_) != HalStatus::kOk) {
       latch_fault(FaultCause::kBackendReadError);
     } else if (!state_is_finite()) {
@@ -461,7 +480,7 @@ TickStatus Supervisor::tick(double t_s) noexcept {
   record_.fault = fault_;
   record_.status = status;
   record_.move = move_.outcome;
-  if (estimator_) record_.I_J = estimator_->J();
+  record_.estimator_fallback = estimator_fallback_;
   return status;
 }
 

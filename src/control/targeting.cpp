@@ -4,6 +4,7 @@
 #include <string>
 
 #include "freewrist/config_error.hpp"
+#include "freewrist/linalg.hpp"
 
 namespace freewrist {
 namespace {
@@ -95,6 +96,10 @@ void TargetingConfig::validate(const char* owner) const {
           o + ".min_singular_value", "must be in (0, 1)");
   require(estimator_decimation >= 1 && estimator_decimation <= 1000, o + ".estimator_decimation",
           "must be in [1, 1000] ticks");
+  require(estimator_stale_periods >= 1, o + ".estimator_stale_periods", "must be >= 1");
+  require(fallback_J.allFinite(), o + ".fallback_J", "must be finite");
+  require(linalg::singular_values(fallback_J)(2) >= min_singular_value, o + ".fallback_J",
+          "must be invertible safely (smallest singular value >= min_singular_value)");
 }
 
 }  // namespace freewrist

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "freewrist/control/supervisor.hpp"
+#include "freewrist/estimation/fixed_estimator.hpp"
 #include "freewrist/hal/scripted_backend.hpp"
 #include "freewrist/rt/sim_session.hpp"
 
@@ -237,6 +238,63 @@ TEST_F(SupervisorOnSim, LockedCapturesWAndResetsTheIntegral) {
   EXPECT_EQ(session.supervisor().impedance().integral(), Eigen::Vector3d::Zero());
   session.run(1);
   EXPECT_EQ(session.supervisor().last_tick().O_W_setpoint, W_at_request);
+}
+
+}  // namespace
+}  // namespace freewrist
+
+namespace freewrist {
+namespace {
+
+TEST(SupervisorWatchdog, ALateTickOrTooManyOverrunsLatchAFault) {
+  ScriptedBackend backend;
+  Supervisor late(backend, ApolloModel{}, ControllerConfig{});
+  ASSERT_EQ(late.enable(0.0), CommandStatus::kAccepted);
+  late.tick(0.001);
+  late.tick(0.0039);  // 2.9 periods: still on time for the watchdog (an overrun, though)
+  EXPECT_NE(late.mode(), Mode::kFault);
+  EXPECT_EQ(late.overruns(), 1u);
+  late.tick(0.0070);  // 3.1 periods after the previous tick: FAULT
+  EXPECT_EQ(late.mode(), Mode::kFault);
+  EXPECT_EQ(late.fault_cause(), FaultCause::kWatchdog);
+  EXPECT_TRUE(backend.brakes_engaged());
+
+  ScriptedBackend backend2;
+  Supervisor jittery(backend2, ApolloModel{}, ControllerConfig{});
+  ASSERT_EQ(jittery.enable(0.0), CommandStatus::kAccepted);
+  double t = 0.0;
+  for (int k = 0; k < 4; ++k) jittery.tick(t += 0.0016);  // 4 overruns in a row: tolerated
+  jittery.tick(t += 0.001);                              // on time: the count restarts
+  for (int k = 0; k < 4; ++k) jittery.tick(t += 0.0016);
+  EXPECT_NE(jittery.mode(), Mode::kFault);
+  jittery.tick(t += 0.0016);  // the 5th in a row
+  EXPECT_EQ(jittery.fault_cause(), FaultCause::kWatchdog);
+}
+
+TEST(SupervisorEstimator, AStaleEstimatorMakesTargetingFallBackToTheFixedModel) {
+  ScriptedBackend backend;
+  Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
+  ASSERT_EQ(sup.enable(0.0), CommandStatus::kAccepted);
+  auto estimator = std::make_shared<FixedEstimator>(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal());
+  sup.attach_estimator(estimator);
+  int k = 0;
+  for (; k < 50; ++k) sup.tick((k + 1) * 1e-3);
+  EXPECT_FALSE(sup.estimator_fallback());
+  EXPECT_NEAR(sup.last_tick().I_J(0, 0), -0.3, 1e-12);
+  // The tip reading jumps by 0.5 m every 10 ms (a broken wrist encoder): every sample is rejected.
+  const Eigen::Vector3d good = backend.scripted_state.q_passive;
+  for (int n = 0; n < 5; ++n) {
+    backend.scripted_state.q_passive = good + Eigen::Vector3d::Constant(n % 2 ? 2.0 : -2.0);
+    for (int i = 0; i < 10; ++i, ++k) sup.tick((k + 1) * 1e-3);
+  }
+  EXPECT_TRUE(sup.estimator_fallback());
+  EXPECT_TRUE(sup.last_tick().estimator_fallback);
+  EXPECT_NEAR(sup.last_tick().I_J(0, 0), ControllerConfig{}.targeting.fallback_J(0, 0), 1e-12);
+  // Good samples again: back to the estimator.
+  backend.scripted_state.q_passive = good;
+  for (int i = 0; i < 30; ++i, ++k) sup.tick((k + 1) * 1e-3);
+  EXPECT_FALSE(sup.estimator_fallback());
+  EXPECT_NEAR(sup.last_tick().I_J(0, 0), -0.3, 1e-12);
 }
 
 }  // namespace

@@ -45,6 +45,24 @@ struct TargetingConfig {
   double min_singular_value = 0.05;
   /// The estimator runs every this many ticks (10 ms at 1 kHz, as the paper).
   int estimator_decimation = 10;
+  /// An estimator whose last this-many calls all failed (rejected or reverted
+  /// samples: it is not keeping its estimate up) is stale: targeting falls
+  /// back to fallback_J until it accepts a sample again.
+  int estimator_stale_periods = 3;
+  /// The fixed model of the fallback, insertion frame (the paper's fixed RCM).
+  Eigen::Matrix3d fallback_J = Eigen::Vector3d(-1.55, 1.0, -1.55).asDiagonal();
+
+  void validate(const char* owner) const;
+};
+
+/// The tick watchdog: the loop must run at its period.
+struct WatchdogConfig {
+  /// A tick later than this many periods after the previous one is a FAULT.
+  double max_tick_interval_periods = 3.0;
+  /// A tick is an overrun when it comes more than this fraction of a period late.
+  double overrun_tolerance = 0.5;
+  /// This many overruns in a row are a FAULT.
+  int max_consecutive_overruns = 5;
 
   void validate(const char* owner) const;
 };
@@ -63,6 +81,7 @@ struct ControllerConfig {
   double torque_limit_scale = 1.0;
   SetpointLimits adjustment;
   TargetingConfig targeting;
+  WatchdogConfig watchdog;
 
   /// Throws ConfigError naming the first invalid field.
   void validate() const;

@@ -43,6 +43,7 @@ enum class FaultCause : int {
   kNonFiniteState = 3,
   kNonFiniteCommand = 4,
   kClockNotMonotonic = 5,
+  kWatchdog = 6,  // a tick came too late, or too many overruns in a row
 };
 
 enum class CommandStatus : int {
@@ -85,7 +86,8 @@ struct TickRecord {
   Eigen::Vector3d O_force_at_W = Eigen::Vector3d::Zero();   // the law's Cartesian force
   Eigen::Vector3d tau_requested = Eigen::Vector3d::Zero();  // before the safety filter
   Eigen::Vector3d tau_command = Eigen::Vector3d::Zero();    // what was written
-  Eigen::Matrix3d I_J = Eigen::Matrix3d::Identity();        // the estimate of J (insertion frame)
+  Eigen::Matrix3d I_J = Eigen::Matrix3d::Identity();        // the J targeting uses (insertion frame)
+  bool estimator_fallback = false;                          // stale estimator: the fixed model is in use
   MoveOutcome move = MoveOutcome::kNone;                    // of the current / last tip move
 };
 
@@ -139,6 +141,11 @@ class Supervisor {
   const Eigen::Matrix3d& jacobian_in_base() const noexcept { return O_J_; }
   const Eigen::Matrix3d& jacobian_inverse_in_base() const noexcept { return O_J_inverse_; }
   std::uint64_t estimator_updates() const noexcept { return estimator_updates_; }
+  /// True while the estimator is stale (targeting.estimator_stale_periods failed
+  /// calls in a row) and targeting uses targeting.fallback_J.
+  bool estimator_fallback() const noexcept { return estimator_fallback_; }
+  /// Ticks that came later than the watchdog's overrun tolerance, in total.
+  std::uint64_t overruns() const noexcept { return overruns_; }
 
   // ---- the real-time cycle -------------------------------------------------------
   TickStatus tick(double t_s) noexcept;
@@ -190,6 +197,11 @@ class Supervisor {
   Eigen::Matrix3d O_J_ = Eigen::Matrix3d::Identity();
   Eigen::Matrix3d O_J_inverse_ = Eigen::Matrix3d::Identity();
   bool J_invertible_ = true;
+  int estimator_failures_in_a_row_ = 0;
+  bool estimator_fallback_ = false;
+  // watchdog
+  int overruns_in_a_row_ = 0;
+  std::uint64_t overruns_ = 0;
   // tip targeting
   TargetingWorkspace workspace_;
   bool workspace_from_user_ = false;
