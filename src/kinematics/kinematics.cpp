@@ -1,5 +1,7 @@
 #include "freewrist/kinematics/kinematics.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -50,7 +52,6 @@ KDL::Chain build_full_chain(const ApolloModel& model) {
   return chain;
 }
 
-KDL::Vector to_kdl(const Eigen::Vector3d& v) { return KDL::Vector(v.x(), v.y(), v.z()); }
 Eigen::Vector3d to_eigen(const KDL::Vector& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); }
 
 Eigen::Matrix3d to_eigen(const KDL::Rotation& r) {
@@ -79,91 +80,238 @@ const char* to_string(WristIkStatus status) {
   return "unknown";
 }
 
+namespace {
+
+Eigen::Matrix3d rotation_of(const KDL::Frame& f) { return to_eigen(f.M); }
+
+}  // namespace
+
 Kinematics::Kinematics(const ApolloModel& model)
-    : model_(validated(model)),
-      arm_chain_(build_arm_chain(model_)),
-      full_chain_(build_full_chain(model_)),
-      arm_fk_(arm_chain_),
-      arm_jacobian_solver_(arm_chain_),
-      arm_dynamics_(arm_chain_, to_kdl(model_.gravity_in_base_m_s2)),
-      full_fk_(full_chain_),
-      q_arm_(kNumActiveJoints),
-      qd_arm_(kNumActiveJoints),
-      q_full_(kNumJoints),
-      torque_arm_(kNumActiveJoints),
-      arm_jacobian_(kNumActiveJoints),
-      arm_mass_(kNumActiveJoints) {}
+    : model_(validated(model)), arm_chain_(build_arm_chain(model_)), full_chain_(build_full_chain(model_)) {
+  // The chain is KDL's; its fixed placements (a segment's pose at joint angle
+  // 0: KDL applies the joint rotation first, about the placement's z axis)
+  // are read back once for the fixed-size recursions below.
+  for (int i = 0; i < kNumJoints; ++i) {
+    const KDL::Frame f = full_chain_.getSegment(static_cast<unsigned int>(i)).pose(0.0);
+    joint_placement_[static_cast<std::size_t>(i)] = Placement{rotation_of(f), to_eigen(f.p)};
+  }
+  const KDL::Frame to_wrist = arm_chain_.getSegment(kNumActiveJoints).pose(0.0);
+  wrist_placement_ = Placement{rotation_of(to_wrist), to_eigen(to_wrist.p)};
+  const KDL::Frame to_tip = full_chain_.getSegment(kNumJoints).pose(0.0);
+  tip_placement_ = Placement{rotation_of(to_tip), to_eigen(to_tip.p)};
+  for (int i = 0; i < kNumActiveJoints; ++i) {
+    const LinkInertia& link = model_.links[static_cast<std::size_t>(i)];
+    bodies_[static_cast<std::size_t>(i)] = Body{i, link.mass_kg, link.center_of_mass_m, link.inertia_about_com_kg_m2};
+  }
+  // The wrist payload: a point mass at W, carried by link 3.
+  bodies_[kNumActiveJoints] =
+      Body{kNumActiveJoints - 1, model_.wrist_payload_mass_kg, wrist_placement_.p, Eigen::Matrix3d::Zero()};
+  for (std::size_t i = 0; i < R_.size(); ++i) {
+    R_[i].setIdentity();
+    o_[i].setZero();
+  }
+  for (std::size_t b = 0; b < O_com_.size(); ++b) {
+    O_com_[b].setZero();
+    O_inertia_[b].setZero();
+  }
+}
 
 Kinematics::Kinematics(const Kinematics& other) : Kinematics(other.model_) {}
 
-void Kinematics::load_active(const Eigen::Vector3d& q_active) {
-  for (int i = 0; i < kNumActiveJoints; ++i) q_arm_(i) = q_active(i);
+namespace {
+
+// Frame i = frame (i-1) * placement * Rz(q): R = R_prev P.R Rz(q), o = o_prev + R_prev P.p.
+inline void next_frame(const Eigen::Matrix3d& R_prev, const Eigen::Vector3d& o_prev, const Eigen::Matrix3d& P_R,
+                       const Eigen::Vector3d& P_p, double q, Eigen::Matrix3d& R, Eigen::Vector3d& o) noexcept {
+  const Eigen::Matrix3d A = R_prev * P_R;
+  const double c = std::cos(q), s = std::sin(q);
+  R.col(0) = c * A.col(0) + s * A.col(1);
+  R.col(1) = c * A.col(1) - s * A.col(0);
+  R.col(2) = A.col(2);
+  o = o_prev + R_prev * P_p;
 }
 
-void Kinematics::load_all(const Vector6d& q) {
-  for (int i = 0; i < kNumJoints; ++i) q_full_(i) = q(i);
+}  // namespace
+
+void Kinematics::arm_frames(const Eigen::Vector3d& q_active) noexcept {
+  const Placement& p0 = joint_placement_[0];
+  // Frame 1 from the base (identity, origin 0).
+  const double c = std::cos(q_active(0)), s = std::sin(q_active(0));
+  R_[0].col(0) = c * p0.R.col(0) + s * p0.R.col(1);
+  R_[0].col(1) = c * p0.R.col(1) - s * p0.R.col(0);
+  R_[0].col(2) = p0.R.col(2);
+  o_[0] = p0.p;
+  for (int i = 1; i < kNumActiveJoints; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    next_frame(R_[k - 1], o_[k - 1], joint_placement_[k].R, joint_placement_[k].p, q_active(i), R_[k], o_[k]);
+  }
+  R_wrist_ = R_[2] * wrist_placement_.R;
+  O_W_ = o_[2] + R_[2] * wrist_placement_.p;
+}
+
+void Kinematics::full_frames(const Vector6d& q, int last_frame) noexcept {
+  arm_frames(q.head<3>());
+  for (int i = kNumActiveJoints; i < last_frame; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    next_frame(R_[k - 1], o_[k - 1], joint_placement_[k].R, joint_placement_[k].p, q(i), R_[k], o_[k]);
+  }
+}
+
+void Kinematics::body_state() noexcept {
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    const Body& body = bodies_[b];
+    const auto j = static_cast<std::size_t>(body.joint);
+    O_com_[b] = o_[j] + R_[j] * body.com;
+    O_inertia_[b] = R_[j] * body.inertia_about_com * R_[j].transpose();
+  }
+}
+
+Eigen::Matrix3d Kinematics::jacobian_at_wrist() const noexcept {
+  Eigen::Matrix3d J;
+  for (int i = 0; i < kNumActiveJoints; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    J.col(i) = R_[k].col(2).cross(O_W_ - o_[k]);
+  }
+  return J;
+}
+
+Eigen::Matrix3d Kinematics::composite_mass_matrix() const noexcept {
+  // M = sum over bodies of m Jv^T Jv + Jw^T I Jw (Jv, Jw: the body's COM Jacobians).
+  Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+  for (std::size_t b = 0; b < bodies_.size(); ++b) {
+    const Body& body = bodies_[b];
+    Eigen::Matrix3d Jv = Eigen::Matrix3d::Zero(), Jw = Eigen::Matrix3d::Zero();
+    for (int i = 0; i <= body.joint; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      Jw.col(i) = R_[k].col(2);
+      Jv.col(i) = Jw.col(i).cross(O_com_[b] - o_[k]);
+    }
+    M.noalias() += body.mass_kg * (Jv.transpose() * Jv);
+    M.noalias() += Jw.transpose() * O_inertia_[b] * Jw;
+  }
+  return 0.5 * (M + M.transpose());
+}
+
+Eigen::Vector3d Kinematics::newton_euler(const Eigen::Vector3d& qd, const Eigen::Vector3d& base_acceleration) const
+    noexcept {
+  // Forward: angular velocity w, angular acceleration al and the linear
+  // acceleration a of each joint origin (zero joint accelerations).
+  std::array<Eigen::Vector3d, kNumActiveJoints> w, al, a;
+  Eigen::Vector3d w_prev = Eigen::Vector3d::Zero(), al_prev = Eigen::Vector3d::Zero(), a_prev = base_acceleration;
+  Eigen::Vector3d o_prev = Eigen::Vector3d::Zero();
+  for (int i = 0; i < kNumActiveJoints; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const Eigen::Vector3d r = o_[k] - o_prev;
+    a[k] = a_prev + al_prev.cross(r) + w_prev.cross(w_prev.cross(r));
+    const Eigen::Vector3d w_rel = qd(i) * R_[k].col(2);
+    w[k] = w_prev + w_rel;
+    al[k] = al_prev + w_prev.cross(w_rel);
+    w_prev = w[k];
+    al_prev = al[k];
+    a_prev = a[k];
+    o_prev = o_[k];
+  }
+  // Backward: force f and moment n (about the joint origin) each link passes to its parent.
+  Eigen::Vector3d tau, f = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+  for (int i = kNumActiveJoints - 1; i >= 0; --i) {
+    const auto k = static_cast<std::size_t>(i);
+    if (i + 1 < kNumActiveJoints) n += (o_[k + 1] - o_[k]).cross(f);
+    for (std::size_t b = 0; b < bodies_.size(); ++b) {
+      if (bodies_[b].joint != i) continue;
+      const Eigen::Vector3d r = O_com_[b] - o_[k];
+      const Eigen::Vector3d F = bodies_[b].mass_kg * (a[k] + al[k].cross(r) + w[k].cross(w[k].cross(r)));
+      const Eigen::Vector3d N = O_inertia_[b] * al[k] + w[k].cross(O_inertia_[b] * w[k]);
+      f += F;
+      n += N + r.cross(F);
+    }
+    tau(i) = R_[k].col(2).dot(n);
+  }
+  return tau;
 }
 
 Eigen::Vector3d Kinematics::wrist_position(const Eigen::Vector3d& q_active) {
-  load_active(q_active);
-  arm_fk_.JntToCart(q_arm_, frame_);
-  return to_eigen(frame_.p);
+  arm_frames(q_active);
+  return O_W_;
 }
 
 Eigen::Matrix3d Kinematics::wrist_base_rotation(const Eigen::Vector3d& q_active) {
-  load_active(q_active);
-  arm_fk_.JntToCart(q_arm_, frame_);
-  return to_eigen(frame_.M);
+  arm_frames(q_active);
+  return R_wrist_;
 }
 
 Eigen::Vector3d Kinematics::tip_position(const Vector6d& q) {
-  load_all(q);
-  full_fk_.JntToCart(q_full_, frame_);
-  return to_eigen(frame_.p);
+  full_frames(q, kNumJoints);
+  return o_[kNumJoints - 1] + R_[kNumJoints - 1] * tip_placement_.p;
 }
 
 Eigen::Vector3d Kinematics::probe_axis(const Vector6d& q) {
-  const Eigen::Vector3d O_W = wrist_position(q.head<3>());
-  const Eigen::Vector3d O_T = tip_position(q);
-  return (O_T - O_W).normalized();
+  // W (frames 4-6 share it) and T from one pass.
+  full_frames(q, kNumJoints);
+  const Eigen::Vector3d O_T = o_[kNumJoints - 1] + R_[kNumJoints - 1] * tip_placement_.p;
+  return (O_T - O_W_).normalized();
 }
 
 Eigen::Isometry3d Kinematics::frame_in_base(int frame_index, const Vector6d& q) {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-  if (frame_index < 0 || frame_index > kNumJoints + 1) return pose;
-  if (frame_index == 0) return pose;
-  load_all(q);
-  full_fk_.JntToCart(q_full_, frame_, frame_index);
-  pose.linear() = to_eigen(frame_.M);
-  pose.translation() = to_eigen(frame_.p);
+  if (frame_index <= 0 || frame_index > kNumJoints + 1) return pose;
+  full_frames(q, std::min(frame_index, kNumJoints));
+  const auto k = static_cast<std::size_t>(std::min(frame_index, kNumJoints) - 1);
+  pose.linear() = R_[k];
+  pose.translation() = o_[k];
+  if (frame_index == kNumJoints + 1) {
+    pose.translation() = o_[k] + R_[k] * tip_placement_.p;
+    pose.linear() = R_[k] * tip_placement_.R;
+  }
   return pose;
 }
 
 Eigen::Matrix3d Kinematics::wrist_jacobian(const Eigen::Vector3d& q_active) {
-  load_active(q_active);
-  arm_jacobian_solver_.JntToJac(q_arm_, arm_jacobian_);
-  return arm_jacobian_.data.topRows<3>();
+  arm_frames(q_active);
+  return jacobian_at_wrist();
 }
 
 double Kinematics::condition_number(const Eigen::Matrix3d& matrix) { return linalg::condition_number(matrix); }
 
 Eigen::Vector3d Kinematics::gravity_torque(const Eigen::Vector3d& q_active) {
-  load_active(q_active);
-  arm_dynamics_.JntToGravity(q_arm_, torque_arm_);
-  return torque_arm_.data.head<3>();
+  arm_frames(q_active);
+  // tau_j = z_j . ((S_j - M_j o_j) x (-g)): M_j and S_j the mass and first
+  // moment of everything joint j carries (Newton-Euler at rest, in closed form).
+  const Eigen::Vector3d minus_g = -model_.gravity_in_base_m_s2;
+  Eigen::Vector3d tau;
+  double mass = 0.0;
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+  for (int i = kNumActiveJoints - 1; i >= 0; --i) {
+    const auto k = static_cast<std::size_t>(i);
+    for (std::size_t b = 0; b < bodies_.size(); ++b) {
+      if (bodies_[b].joint != i) continue;
+      const Eigen::Vector3d com = o_[k] + R_[k] * bodies_[b].com;
+      mass += bodies_[b].mass_kg;
+      moment += bodies_[b].mass_kg * com;
+    }
+    tau(i) = R_[k].col(2).dot((moment - mass * o_[k]).cross(minus_g));
+  }
+  return tau;
 }
 
 Eigen::Matrix3d Kinematics::mass_matrix(const Eigen::Vector3d& q_active) {
-  load_active(q_active);
-  arm_dynamics_.JntToMass(q_arm_, arm_mass_);
-  return arm_mass_.data.topLeftCorner<3, 3>();
+  arm_frames(q_active);
+  body_state();
+  return composite_mass_matrix();
 }
 
 Eigen::Vector3d Kinematics::coriolis_torque(const Eigen::Vector3d& q_active, const Eigen::Vector3d& qd_active) {
-  load_active(q_active);
-  for (int i = 0; i < kNumActiveJoints; ++i) qd_arm_(i) = qd_active(i);
-  arm_dynamics_.JntToCoriolis(q_arm_, qd_arm_, torque_arm_);
-  return torque_arm_.data.head<3>();
+  arm_frames(q_active);
+  body_state();
+  return newton_euler(qd_active, Eigen::Vector3d::Zero());
+}
+
+void Kinematics::dynamics(const Eigen::Vector3d& q_active, const Eigen::Vector3d& qd_active, ArmDynamics& out) noexcept {
+  arm_frames(q_active);
+  body_state();
+  out.mass_matrix = composite_mass_matrix();
+  out.bias_torque = newton_euler(qd_active, -model_.gravity_in_base_m_s2);
+  out.wrist_jacobian = jacobian_at_wrist();
+  out.O_W = O_W_;
 }
 
 WristIkStatus Kinematics::passive_angles_for_axis(const Eigen::Vector3d& q_active, const Eigen::Vector3d& O_axis,

@@ -133,12 +133,13 @@ void SimBackend::integrate_step(double h) noexcept {
                           ? std::max(-limit, std::min(limit, tau_command_(i)))
                           : 0.0;
   }
-  const Eigen::Matrix3d M = plant_.mass_matrix(q_);
-  const Eigen::Vector3d c = plant_.coriolis_torque(q_, qd_);
-  const Eigen::Vector3d g = plant_.gravity_torque(q_);
-  const Eigen::Matrix3d J_W = plant_.wrist_jacobian(q_);
+  // M, C qd + g and J_W from one pass over the arm (Kinematics::dynamics).
+  ArmDynamics dynamics;
+  plant_.dynamics(q_, qd_, dynamics);
+  const Eigen::Matrix3d& M = dynamics.mass_matrix;
   const Eigen::Vector3d tau_other =
-      tau_applied_ - c - g + J_W.transpose() * (O_environment_force_ + O_external_force_);
+      tau_applied_ - dynamics.bias_torque +
+      dynamics.wrist_jacobian.transpose() * (O_environment_force_ + O_external_force_);
 
   // Implicit velocity step with set-valued (Coulomb + brake) friction:
   // (M/h + B) v = M qd / h + tau_other + tau_f, |tau_f,i| <= c_i, tau_f opposes v.

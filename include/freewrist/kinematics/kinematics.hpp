@@ -1,24 +1,27 @@
 // Kinematics and dynamics of Apollo, on Orocos KDL.
 //
-// Model / Data split: the Kinematics object owns its KDL chains by value and
-// every solver and joint array it needs, sized once in the constructor. The
-// query methods are therefore non-const (they write into that workspace),
-// allocate nothing, throw nothing, and are not thread-safe: use one
-// Kinematics per thread. All vectors are in the robot base frame (prefix O_).
+// Model / Data split: the Kinematics object owns its KDL chains by value
+// (built from the modified-DH table, see BUILD-NOTES) and, read once from
+// those chains in the constructor, their fixed segment placements and the
+// bodies' mass properties in fixed-size Eigen types. Every query evaluates
+// that chain with fixed-size recursions (forward kinematics, geometric
+// Jacobian, Newton-Euler, composite inertia) into a workspace sized once:
+// KDL's own solvers compute the same quantities to ~1e-15
+// (tests/cpp/test_rt_dynamics.cpp checks it against them) at 3 to 10 times the
+// cost, because they are generic over dynamic sizes (docs/benchmarks.md).
+// The query methods are non-const (they write into the workspace), allocate
+// nothing, throw nothing, and are not thread-safe: use one Kinematics per
+// thread. All vectors are in the robot base frame (prefix O_).
 //
 // Non-finite joint angles propagate to non-finite outputs; callers on the
 // real-time path check their inputs first (the Supervisor does).
 #pragma once
 
+#include <array>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <kdl/chain.hpp>
-#include <kdl/chaindynparam.hpp>
-#include <kdl/chainfksolverpos_recursive.hpp>
-#include <kdl/chainjnttojacsolver.hpp>
-#include <kdl/jacobian.hpp>
-#include <kdl/jntarray.hpp>
-#include <kdl/jntspaceinertiamatrix.hpp>
 
 #include "freewrist/model/apollo_model.hpp"
 
@@ -40,6 +43,16 @@ enum class WristIkStatus : int {
 };
 
 const char* to_string(WristIkStatus status);
+
+/// Everything the arm's equations of motion need at one state, from one pass:
+/// M(q) qdd + C(q, qd) qd + g(q) = tau + J_W^T f_W.
+struct ArmDynamics {
+  Eigen::Matrix3d mass_matrix = Eigen::Matrix3d::Identity();  // M(q), symmetric positive definite
+  /// C(q, qd) qd + g(q): the torque that gives zero joint acceleration.
+  Eigen::Vector3d bias_torque = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d wrist_jacobian = Eigen::Matrix3d::Identity();  // J_W = dW/dq
+  Eigen::Vector3d O_W = Eigen::Vector3d::Zero();                // the wrist centre
+};
 
 class Kinematics {
  public:
@@ -73,6 +86,16 @@ class Kinematics {
   Eigen::Matrix3d mass_matrix(const Eigen::Vector3d& q_active);
   /// Coriolis and centrifugal torques C(q, qd) qd.
   Eigen::Vector3d coriolis_torque(const Eigen::Vector3d& q_active, const Eigen::Vector3d& qd_active);
+  /// M, C qd + g, J_W and W together, sharing one forward pass (the simulated
+  /// plant's step): the same values as mass_matrix(), coriolis_torque() +
+  /// gravity_torque(), wrist_jacobian() and wrist_position() to ~1e-15.
+  void dynamics(const Eigen::Vector3d& q_active, const Eigen::Vector3d& qd_active, ArmDynamics& out) noexcept;
+
+  /// The KDL chains the model defines (for reference computations with KDL's
+  /// solvers): joints 1-3 then a fixed segment to W carrying the wrist
+  /// payload; joints 1-6 then a fixed segment to the probe tip.
+  const KDL::Chain& arm_chain() const { return arm_chain_; }
+  const KDL::Chain& full_chain() const { return full_chain_; }
 
   /// Passive angles (q4, q5, q6) that point the probe along O_axis (any
   /// length > 0) with the arm at q_active. Of the two solutions the one
@@ -84,21 +107,47 @@ class Kinematics {
                                         Eigen::Vector3d& q_passive_out);
 
  private:
-  void load_active(const Eigen::Vector3d& q_active);
-  void load_all(const Vector6d& q);
+  /// A segment's fixed placement: parent frame -> its frame at joint angle 0.
+  struct Placement {
+    Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  };
+  /// A rigid body carried by a motorised joint (its mass properties in that joint's frame).
+  struct Body {
+    int joint = 0;
+    double mass_kg = 0.0;
+    Eigen::Vector3d com = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d inertia_about_com = Eigen::Matrix3d::Zero();
+  };
+  static constexpr int kNumBodies = kNumActiveJoints + 1;  // links 1-3 and the wrist payload
+
+  /// Frames 1..3 (R_, o_) and W, R_O_4' (frame 4 at q4 = 0) of the arm at q_active.
+  void arm_frames(const Eigen::Vector3d& q_active) noexcept;
+  /// The arm's frames, then frames 4..n of the full chain (n <= 6) into R_, o_.
+  void full_frames(const Vector6d& q, int last_frame) noexcept;
+  /// Bodies' centres of mass and inertias in the base frame (after arm_frames).
+  void body_state() noexcept;
+  /// Recursive Newton-Euler with zero joint acceleration (after arm_frames,
+  /// body_state): C(q, qd) qd, plus g(q) when base_acceleration = -gravity.
+  Eigen::Vector3d newton_euler(const Eigen::Vector3d& qd, const Eigen::Vector3d& base_acceleration) const noexcept;
+  Eigen::Matrix3d composite_mass_matrix() const noexcept;
+  Eigen::Matrix3d jacobian_at_wrist() const noexcept;
 
   ApolloModel model_;
-  // Chains first: the solvers below keep references to them.
   KDL::Chain arm_chain_;   // joints 1-3, then a fixed segment to W carrying the payload
   KDL::Chain full_chain_;  // joints 1-6, then a fixed segment to the probe tip
-  KDL::ChainFkSolverPos_recursive arm_fk_;
-  KDL::ChainJntToJacSolver arm_jacobian_solver_;
-  KDL::ChainDynParam arm_dynamics_;
-  KDL::ChainFkSolverPos_recursive full_fk_;
-  KDL::JntArray q_arm_, qd_arm_, q_full_, torque_arm_;
-  KDL::Jacobian arm_jacobian_;
-  KDL::JntSpaceInertiaMatrix arm_mass_;
-  KDL::Frame frame_;
+  // Read from the chains once.
+  std::array<Placement, kNumJoints> joint_placement_;
+  Placement wrist_placement_;  // frame 3 -> W (frame 4 at q4 = 0)
+  Placement tip_placement_;    // frame 6 -> the probe tip
+  std::array<Body, kNumBodies> bodies_;
+  // Workspace: frames 1..6 (index i - 1) in the base frame.
+  std::array<Eigen::Matrix3d, kNumJoints> R_;
+  std::array<Eigen::Vector3d, kNumJoints> o_;
+  Eigen::Matrix3d R_wrist_ = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d O_W_ = Eigen::Vector3d::Zero();
+  std::array<Eigen::Vector3d, kNumBodies> O_com_;
+  std::array<Eigen::Matrix3d, kNumBodies> O_inertia_;
 };
 
 }  // namespace freewrist
