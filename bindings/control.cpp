@@ -14,6 +14,41 @@ void vector3_property(py::class_<T>& cls, const char* name, Eigen::Vector3d T::*
       [member, name](T& self, const py::object& value) { self.*member = as_vector3(value, name); }, doc);
 }
 
+py::dict flight_record_arrays(const FlightRecorder& recorder, bool dump) {
+  const std::size_t n = dump ? recorder.dump_size() : recorder.size();
+  Eigen::VectorXd t(n);
+  Eigen::VectorXi mode(n), fault(n);
+  MatrixX3dRowMajor q(n, 3), qp(n, 3), W(n, 3), T(n, 3), Wd(n, 3), tau(n, 3);
+  Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> J(n, 9);
+  for (std::size_t i = 0; i < n; ++i) {
+    const TickRecord& r = dump ? recorder.dump_at(i) : recorder.at(i);
+    const Eigen::Index k = static_cast<Eigen::Index>(i);
+    t(k) = r.t_s;
+    mode(k) = static_cast<int>(r.mode);
+    fault(k) = static_cast<int>(r.fault);
+    q.row(k) = r.q_active.transpose();
+    qp.row(k) = r.q_passive.transpose();
+    W.row(k) = r.O_W.transpose();
+    T.row(k) = r.O_T.transpose();
+    Wd.row(k) = r.O_W_setpoint.transpose();
+    tau.row(k) = r.tau_command.transpose();
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) J(k, 3 * a + b) = r.I_J(a, b);
+  }
+  py::dict out;
+  out["t"] = t;
+  out["mode"] = mode;
+  out["fault"] = fault;
+  out["q_active"] = q;
+  out["q_passive"] = qp;
+  out["O_W"] = W;
+  out["O_T"] = T;
+  out["O_W_setpoint"] = Wd;
+  out["tau_command"] = tau;
+  out["I_J"] = J;
+  return out;
+}
+
 }  // namespace
 
 void bind_control(py::module_& m) {
@@ -30,7 +65,12 @@ void bind_control(py::module_& m) {
       .value("NON_FINITE_STATE", FaultCause::kNonFiniteState)
       .value("NON_FINITE_COMMAND", FaultCause::kNonFiniteCommand)
       .value("CLOCK_NOT_MONOTONIC", FaultCause::kClockNotMonotonic)
-      .value("WATCHDOG", FaultCause::kWatchdog);
+      .value("WATCHDOG", FaultCause::kWatchdog)
+      .value("ENCODER_JUMP", FaultCause::kEncoderJump)
+      .value("VELOCITY_LIMIT", FaultCause::kVelocityLimit)
+      .value("FOLLOWING_ERROR", FaultCause::kFollowingError)
+      .value("BRAKE_FAILURE", FaultCause::kBrakeFailure)
+      .value("ENCODER_MISMATCH", FaultCause::kEncoderMismatch);
   py::enum_<CommandStatus>(m, "CommandStatus", "Answer of the supervisor to a command.")
       .value("ACCEPTED", CommandStatus::kAccepted)
       .value("REJECTED_IN_FAULT", CommandStatus::kRejectedInFault)
@@ -112,6 +152,15 @@ depth range from the apex) and the tip's mobility around its rest position
           "fallback_J", [](const TargetingConfig& c) { return Eigen::Matrix3d(c.fallback_J); },
           [](TargetingConfig& c, const py::object& v) { c.fallback_J = as_matrix3(v, "fallback_J"); },
           "The fixed model targeting falls back to when the estimator is stale (insertion frame).");
+  py::class_<MonitorConfig>(m, "MonitorConfig", "What the supervisor watches on every tick (each a latched FAULT).")
+      .def(py::init<>())
+      .def_readwrite("encoder_jump_margin", &MonitorConfig::encoder_jump_margin_rad)
+      .def_readwrite("following_error_limit", &MonitorConfig::following_error_limit_m)
+      .def_readwrite("velocity_limit_scale", &MonitorConfig::velocity_limit_scale)
+      .def_readwrite("velocity_mismatch_limit", &MonitorConfig::velocity_mismatch_limit_rad_s)
+      .def_readwrite("velocity_mismatch_ticks", &MonitorConfig::velocity_mismatch_ticks)
+      .def_readwrite("brake_engage_timeout_ticks", &MonitorConfig::brake_engage_timeout_ticks)
+      .def_readwrite("brake_wait_damping", &MonitorConfig::brake_wait_damping_nm_s_rad);
   py::class_<WatchdogConfig>(m, "WatchdogConfig", "The tick watchdog (periods, fraction of a period, count).")
       .def(py::init<>())
       .def_readwrite("max_tick_interval_periods", &WatchdogConfig::max_tick_interval_periods)
@@ -144,7 +193,9 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readwrite("torque_limit_scale", &ControllerConfig::torque_limit_scale)
       .def_readwrite("adjustment", &ControllerConfig::adjustment)
       .def_readwrite("targeting", &ControllerConfig::targeting)
-      .def_readwrite("watchdog", &ControllerConfig::watchdog);
+      .def_readwrite("watchdog", &ControllerConfig::watchdog)
+      .def_readwrite("monitor", &ControllerConfig::monitor)
+      .def_readwrite("flight_recorder_ticks", &ControllerConfig::flight_recorder_ticks);
   vector3_property(config, "torque_rate_limit", &ControllerConfig::torque_rate_limit_nm_s,
                    "Per-joint torque rate limit, N m/s.");
 
@@ -163,6 +214,8 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readonly("I_J", &TickRecord::I_J)
       .def_readonly("move", &TickRecord::move)
       .def_readonly("estimator_fallback", &TickRecord::estimator_fallback)
+      .def_readonly("brakes_engaged", &TickRecord::brakes_engaged)
+      .def_readonly("brake_failure", &TickRecord::brake_failure)
       .def_readonly("O_force_at_W", &TickRecord::O_force_at_W)
       .def_readonly("tau_requested", &TickRecord::tau_requested)
       .def_readonly("tau_command", &TickRecord::tau_command);
@@ -225,6 +278,13 @@ for the dwell time), timeout or fault; see move_result.)doc")
       .def_property_readonly("estimator_updates", &Supervisor::estimator_updates)
       .def_property_readonly("estimator_fallback", &Supervisor::estimator_fallback)
       .def_property_readonly("overruns", &Supervisor::overruns)
+      .def_property_readonly("brake_failure", &Supervisor::brake_failure)
+      .def(
+          "flight_recorder",
+          [](const Supervisor& s, bool dump) { return flight_record_arrays(s.flight_recorder(), dump); },
+          py::arg("dump") = true,
+          "The flight recorder as a dict of arrays (oldest first): dump=True the copy frozen at the first FAULT "
+          "since recover() (empty if none), dump=False the ring as it is now.")
       .def("tick", &Supervisor::tick, py::arg("t"))
       .def_property_readonly("mode", &Supervisor::mode)
       .def_property_readonly("fault_cause", &Supervisor::fault_cause)

@@ -49,6 +49,13 @@ controller_config=ControllerConfig(), environment=None (free space)).)doc")
       .def_property_readonly("period", &SimSession::period_s)
       .def("enable", &SimSession::enable, "Enable the supervisor now (it enters LOCKED at the current W).")
       .def(
+          "skip_ticks",
+          [](SimSession& s, long long n) {
+            if (n < 0) throw py::value_error("n: must be >= 0");
+            s.skip_ticks(n);
+          },
+          py::arg("n"), "A late tick: time advances by n periods before the next tick (the loop stalled).")
+      .def(
           "run_until_move_ends",
           [](SimSession& s, long long max_ticks) {
             if (max_ticks < 0) throw py::value_error("max_ticks: must be >= 0");

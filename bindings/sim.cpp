@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "freewrist/sim/environment.hpp"
+#include "freewrist/sim/fault_injection.hpp"
 #include "freewrist/sim/hand_guide.hpp"
 #include "freewrist/sim/sim_backend.hpp"
 
@@ -65,6 +66,16 @@ HandGuidedEnvironment(inner, path (N, 3) base frame m, start s, period s, grip=H
       .def_property_readonly("path_end", &HandGuidedEnvironment::path_end_s)
       .def_property_readonly("inner", &HandGuidedEnvironment::inner);
 
+  py::enum_<InjectedFaultType>(m, "InjectedFaultType", "Faults SimBackend can inject, scripted in time.")
+      .value("ENCODER_DROPOUT", InjectedFaultType::kEncoderDropout)
+      .value("ENCODER_STUCK", InjectedFaultType::kEncoderStuck)
+      .value("ENCODER_JUMP", InjectedFaultType::kEncoderJump)
+      .value("ENCODER_NOISE_BURST", InjectedFaultType::kEncoderNoiseBurst)
+      .value("READ_ERROR", InjectedFaultType::kReadError)
+      .value("WRITE_ERROR", InjectedFaultType::kWriteError)
+      .value("TORQUE_DERATING", InjectedFaultType::kTorqueDerating)
+      .value("BRAKE_FAILURE", InjectedFaultType::kBrakeFailure);
+
   py::class_<SimBackendConfig> config(m, "SimBackendConfig", R"doc(
 The simulated plant: its own ApolloModel (which may differ from the
 controller's), integration step, friction, brakes, encoders.)doc");
@@ -100,6 +111,24 @@ controller's), integration step, friction, brakes, encoders.)doc");
           },
           "Force on the robot at W (base frame, N), added to the environment's.")
       .def("set_environment", &SimBackend::set_environment, py::arg("environment"))
+      .def(
+          "inject",
+          [](SimBackend& b, InjectedFaultType type, int joint, double t_start, double t_end, double magnitude) {
+            InjectedFault fault;
+            fault.type = type;
+            fault.joint = joint;
+            fault.t_start_s = t_start;
+            fault.t_end_s = t_end;
+            fault.magnitude = magnitude;
+            b.inject(fault);
+          },
+          py::arg("type"), py::arg("joint") = -1, py::arg("t_start") = 0.0, py::arg("t_end") = 1e300,
+          py::arg("magnitude") = 0.0,
+          R"doc(Inject a fault, active for t_start <= t < t_end (simulated seconds).
+
+joint: 0-2 motors, 3-5 wrist encoders, -1 all. magnitude: the jump (rad), the
+noise std (rad) or the derated torque (N m). At most 16 faults.)doc")
+      .def("clear_injected_faults", &SimBackend::clear_injected_faults)
       .def(
           "reset", [](SimBackend& b, const py::object& q) { b.reset(as_vector6(q, "joints")); }, py::arg("joints"))
       .def_property_readonly("true_q_active", &SimBackend::true_q_active)

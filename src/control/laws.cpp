@@ -32,6 +32,18 @@ void WristImpedanceGains::validate(const char* owner) const {
           "must be > 0 when integral_gain_n_m_s > 0 (a PI on position around a mass is not stable)");
 }
 
+void MonitorConfig::validate(const char* owner) const {
+  require(nonnegative_finite(encoder_jump_margin_rad), owner, "encoder_jump_margin_rad", "must be finite and >= 0");
+  require(positive_finite(following_error_limit_m), owner, "following_error_limit_m", "must be finite and > 0");
+  require(positive_finite(velocity_limit_scale), owner, "velocity_limit_scale", "must be finite and > 0");
+  require(nonnegative_finite(velocity_mismatch_limit_rad_s), owner, "velocity_mismatch_limit_rad_s",
+          "must be finite and >= 0");
+  require(velocity_mismatch_ticks >= 1, owner, "velocity_mismatch_ticks", "must be >= 1");
+  require(brake_engage_timeout_ticks >= 1, owner, "brake_engage_timeout_ticks", "must be >= 1");
+  require(nonnegative_finite(brake_wait_damping_nm_s_rad), owner, "brake_wait_damping_nm_s_rad",
+          "must be finite and >= 0");
+}
+
 void WatchdogConfig::validate(const char* owner) const {
   require(std::isfinite(max_tick_interval_periods) && max_tick_interval_periods > 1.0, owner,
           "max_tick_interval_periods", "must be finite and > 1");
@@ -59,11 +71,15 @@ void ControllerConfig::validate() const {
   adjustment.validate("ControllerConfig.adjustment");
   targeting.validate("ControllerConfig.targeting");
   watchdog.validate("ControllerConfig.watchdog");
+  monitor.validate("ControllerConfig.monitor");
+  require(flight_recorder_ticks >= 1 && flight_recorder_ticks <= 1000000, "ControllerConfig", "flight_recorder_ticks",
+          "must be in [1, 1e6]");
 }
 
 // ------------------------------------------------------------------ velocity estimation
 
-VelocityEstimator::VelocityEstimator(double period_s, double cutoff_hz) : cutoff_rad_s_(2.0 * kPi * cutoff_hz) {
+VelocityEstimator::VelocityEstimator(double period_s, double cutoff_hz)
+    : cutoff_rad_s_(2.0 * kPi * cutoff_hz), period_s_(period_s) {
   require(positive_finite(period_s), "VelocityEstimator", "period_s", "must be finite and > 0");
   require(positive_finite(cutoff_hz), "VelocityEstimator", "cutoff_hz", "must be finite and > 0");
 }
@@ -85,6 +101,13 @@ const Eigen::Vector3d& VelocityEstimator::update(const Eigen::Vector3d& q, doubl
   const double alpha = 1.0 - std::exp(-cutoff_rad_s_ * dt_s);
   velocity_ += alpha * (raw - velocity_);
   q_previous_ = q;
+  return velocity_;
+}
+
+const Eigen::Vector3d& VelocityEstimator::update_rate(const Eigen::Vector3d& qd) noexcept {
+  if (!qd.allFinite()) return velocity_;
+  const double alpha = 1.0 - std::exp(-cutoff_rad_s_ * period_s_);
+  velocity_ += alpha * (qd - velocity_);
   return velocity_;
 }
 

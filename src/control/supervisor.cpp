@@ -41,6 +41,11 @@ const char* to_string(FaultCause cause) {
     case FaultCause::kNonFiniteCommand: return "non_finite_command";
     case FaultCause::kClockNotMonotonic: return "clock_not_monotonic";
     case FaultCause::kWatchdog: return "watchdog";
+    case FaultCause::kEncoderJump: return "encoder_jump";
+    case FaultCause::kVelocityLimit: return "velocity_limit";
+    case FaultCause::kFollowingError: return "following_error";
+    case FaultCause::kBrakeFailure: return "brake_failure";
+    case FaultCause::kEncoderMismatch: return "encoder_mismatch";
   }
   return "unknown";
 }
@@ -75,10 +80,12 @@ Supervisor::Supervisor(JointBackend& backend, const ApolloModel& controller_mode
       config_(validated(config)),
       kinematics_(controller_model),
       velocity_(config_.period_s, config_.velocity_filter_cutoff_hz),
+      drive_velocity_(config_.period_s, config_.velocity_filter_cutoff_hz),
       impedance_(config_.impedance),
       safety_(motor_torque_limits(kinematics_.model(), config_.torque_limit_scale), config_.torque_rate_limit_nm_s),
       setpoint_(config_.adjustment),
-      tip_setpoint_(config_.targeting.tip_setpoint) {}
+      tip_setpoint_(config_.targeting.tip_setpoint),
+      recorder_(static_cast<std::size_t>(config_.flight_recorder_ticks)) {}
 
 bool Supervisor::state_is_finite() const noexcept {
   return std::isfinite(state_.stamp_s) && state_.q_active.allFinite() && state_.qd_active.allFinite() &&
@@ -114,6 +121,11 @@ CommandStatus Supervisor::enable(double t_s) {
   }
   update_kinematics();
   velocity_.reset(state_.q_active);
+  drive_velocity_.reset(Eigen::Vector3d::Zero());
+  velocity_mismatch_ticks_ = 0;
+  q_previous_reading_ << state_.q_active, state_.q_passive;
+  has_previous_reading_ = true;
+  record_.qd_filtered.setZero();
   capture_insertion_frame();
   if (!workspace_from_user_)
     workspace_ = TargetingWorkspace::around_probe(record_.O_W, record_.O_T, NominalPose::kWristToOrificeM, 0.0);
@@ -140,8 +152,18 @@ CommandStatus Supervisor::enable(double t_s) {
 }
 
 CommandStatus Supervisor::disable() {
+  if (move_active()) end_move(MoveOutcome::kAborted, t_last_);
   backend_.set_brakes(true);
   if (backend_.lifecycle_state() == LifecycleState::kActive) {
+    // Only let go of the arm once the brakes hold it: a failed brake is a
+    // FAULT whose safe output keeps the motors holding (gravity + damping).
+    JointState check;
+    if (backend_.read(t_last_, check) == HalStatus::kOk && !check.brakes_engaged) {
+      state_.brakes_engaged = false;
+      brake_failure_ = true;
+      latch_fault(FaultCause::kBrakeFailure);
+      return CommandStatus::kBackendError;
+    }
     JointCommand zero;
     backend_.write(t_last_, zero);
     backend_.deactivate();
@@ -192,21 +214,46 @@ CommandStatus Supervisor::recover(double t_s) {
   }
   update_kinematics();
   backend_.set_brakes(true);
+  // Re-check: the brakes must hold before the motors let go of the arm.
+  if (backend_.read(t_s, state_) != HalStatus::kOk || !state_.brakes_engaged) return CommandStatus::kBackendError;
   if (backend_.lifecycle_state() == LifecycleState::kActive) backend_.deactivate();
   mode_ = Mode::kDisabled;
   fault_ = FaultCause::kNone;
   has_last_t_ = false;
+  brake_failure_ = false;
+  brake_wait_ticks_ = 0;
+  recorder_.clear_dump();
   return CommandStatus::kAccepted;
 }
 
-void Supervisor::write_safe_output(double t_s) noexcept {
+void Supervisor::write_safe_output(double t_s, double dt_s, bool state_fresh) noexcept {
+  // The safe output is brakes on and zero torque. While the brakes do not
+  // report engaged (engaging, or failed), the motors hold the arm instead:
+  // gravity compensation plus joint damping, so that it does not fall.
   backend_.set_brakes(true);
   record_.tau_requested.setZero();
-  record_.tau_command.setZero();
   record_.O_force_at_W.setZero();
+  record_.O_W_setpoint = record_.O_W;
+  const bool engaged = state_.brakes_engaged;
+  Eigen::Vector3d tau = Eigen::Vector3d::Zero();
+  if (engaged) {
+    brake_wait_ticks_ = 0;
+    safety_.reset(Eigen::Vector3d::Zero());
+  } else {
+    if (++brake_wait_ticks_ > config_.monitor.brake_engage_timeout_ticks) brake_failure_ = true;
+    // Gravity of the last trusted reading; damping only on a fresh one.
+    record_.tau_requested = tau_gravity_;
+    if (state_fresh) record_.tau_requested -= config_.monitor.brake_wait_damping_nm_s_rad * record_.qd_filtered;
+    if (safety_.filter(record_.tau_requested, dt_s > 0.0 ? dt_s : config_.period_s, tau) ==
+        SafetyFilterStatus::kNonFinite)
+      tau.setZero();
+  }
+  if (backend_.lifecycle_state() != LifecycleState::kActive) tau.setZero();  // nothing can be commanded
+  record_.tau_command = tau;
   if (backend_.lifecycle_state() == LifecycleState::kActive) {
-    JointCommand zero;
-    backend_.write(t_s, zero);
+    JointCommand command;
+    command.tau_active = tau;
+    backend_.write(t_s, command);
   }
 }
 
@@ -386,6 +433,32 @@ Eigen::Vector3d Supervisor::closed_loop_force(double dt_s, const Eigen::Vector3d
   return g.stiffness_n_m * e_W + g.integral_gain_n_m_s * tip_integral_ + g.damping_n_s_m * (O_v_W_desired - O_v_W);
 }
 
+FaultCause Supervisor::check_readings(double dt_s) const noexcept {
+  // An encoder cannot move further in one tick than its joint's top speed
+  // allows: more is a glitch (a dropped line, a wrap, a loose connector).
+  if (!has_previous_reading_) return FaultCause::kNone;
+  const ApolloModel& model = kinematics_.model();
+  const double margin = config_.monitor.encoder_jump_margin_rad;
+  for (int j = 0; j < kNumJoints; ++j) {
+    const double now = j < kNumActiveJoints ? state_.q_active(j) : state_.q_passive(j - kNumActiveJoints);
+    const double bound = model.joint_limits[j].velocity_max_rad_s * dt_s + margin;
+    if (!(std::abs(now - q_previous_reading_(j)) <= bound)) return FaultCause::kEncoderJump;
+  }
+  return FaultCause::kNone;
+}
+
+void Supervisor::finish_tick(TickStatus status) noexcept {
+  record_.mode = mode_;
+  record_.fault = fault_;
+  record_.status = status;
+  record_.move = move_.outcome;
+  record_.estimator_fallback = estimator_fallback_;
+  record_.brakes_engaged = state_.brakes_engaged;
+  record_.brake_failure = brake_failure_;
+  recorder_.push(record_);
+  if (mode_ == Mode::kFault) recorder_.freeze();
+}
+
 TickStatus Supervisor::tick(double t_s) noexcept {
   ++tick_count_;
   record_.t_s = t_s;
@@ -394,13 +467,13 @@ TickStatus Supervisor::tick(double t_s) noexcept {
   if (mode_ == Mode::kDisabled) {
     // Readable when inactive: keep monitoring, command nothing.
     if (backend_.read(t_s, state_) == HalStatus::kOk && state_is_finite()) update_kinematics();
-    record_.mode = mode_;
-    record_.status = TickStatus::kDisabled;
     record_.tau_requested.setZero();
     record_.tau_command.setZero();
+    finish_tick(TickStatus::kDisabled);
     return TickStatus::kDisabled;
   }
 
+  bool fresh = false;  // a finite reading arrived this tick
   if (mode_ != Mode::kFault) {
     const WatchdogConfig& wd = config_.watchdog;
     const bool overrun = dt > config_.period_s * (1.0 + wd.overrun_tolerance);
@@ -415,23 +488,49 @@ TickStatus Supervisor::tick(double t_s) noexcept {
       latch_fault(FaultCause::kBackendReadError);
     } else if (!state_is_finite()) {
       latch_fault(FaultCause::kNonFiniteState);
+    } else {
+      const FaultCause glitch = check_readings(dt);
+      if (glitch != FaultCause::kNone) {
+        latch_fault(glitch);  // the glitched reading is not used: the last good one stays
+      } else {
+        fresh = true;
+      }
     }
-  } else if (backend_.read(t_s, state_) == HalStatus::kOk && state_is_finite()) {
-    update_kinematics();  // keep monitoring in FAULT
+  } else {
+    // Keep monitoring in FAULT, trusting only readings consistent with the last good one.
+    fresh = backend_.read(t_s, state_) == HalStatus::kOk && state_is_finite() &&
+            check_readings(dt > 0.0 ? dt : config_.period_s) == FaultCause::kNone;
+    if (fresh && dt > 0.0) t_last_ = t_s;  // the velocity estimate keeps its time base
+  }
+  if (fresh) {
+    update_kinematics();
+    q_previous_reading_ << state_.q_active, state_.q_passive;
+    has_previous_reading_ = true;
+    record_.qd_filtered = velocity_.update(state_.q_active, dt > 0.0 ? dt : config_.period_s);
   }
 
+  if (mode_ != Mode::kFault && fresh) {
+    const ApolloModel& model = kinematics_.model();
+    const MonitorConfig& mon = config_.monitor;
+    for (int i = 0; i < kNumActiveJoints; ++i)
+      if (std::abs(record_.qd_filtered(i)) > model.joint_limits[i].velocity_max_rad_s * mon.velocity_limit_scale)
+        latch_fault(FaultCause::kVelocityLimit);
+    // The drives' own velocity, filtered alike (its position integrates like a
+    // filtered derivative), must agree with the position readings.
+    const Eigen::Vector3d& drive = drive_velocity_.update_rate(state_.qd_active);
+    const bool mismatch = mon.velocity_mismatch_limit_rad_s > 0.0 &&
+                          (drive - record_.qd_filtered).cwiseAbs().maxCoeff() > mon.velocity_mismatch_limit_rad_s;
+    velocity_mismatch_ticks_ = mismatch ? velocity_mismatch_ticks_ + 1 : 0;
+    if (velocity_mismatch_ticks_ > mon.velocity_mismatch_ticks) latch_fault(FaultCause::kEncoderMismatch);
+  }
   if (mode_ == Mode::kFault) {
-    write_safe_output(t_s);
-    record_.mode = mode_;
-    record_.fault = fault_;
-    record_.status = TickStatus::kFault;
+    write_safe_output(t_s, dt, fresh);
+    finish_tick(TickStatus::kFault);
     return TickStatus::kFault;
   }
 
   t_last_ = t_s;
   has_last_t_ = true;
-  update_kinematics();
-  record_.qd_filtered = velocity_.update(state_.q_active, dt);
   const Eigen::Vector3d O_v_W = J_W_ * record_.qd_filtered;
   run_estimator();
 
@@ -459,28 +558,31 @@ TickStatus Supervisor::tick(double t_s) noexcept {
     default:
       break;
   }
+  // The arm is not where it is told to be: blocked, or its model is badly wrong.
+  if (mode_ != Mode::kFree &&
+      !((record_.O_W_setpoint - record_.O_W).norm() <= config_.monitor.following_error_limit_m))
+    latch_fault(FaultCause::kFollowingError);
   record_.O_force_at_W = O_force;
   record_.tau_requested = tau_gravity_ + J_W_.transpose() * O_force;
 
-  const SafetyFilterStatus filtered = safety_.filter(record_.tau_requested, dt, record_.tau_command);
-  limited_last_tick_ = filtered != SafetyFilterStatus::kOk;
-  TickStatus status = limited_last_tick_ ? TickStatus::kLimited : TickStatus::kOk;
-  if (filtered == SafetyFilterStatus::kNonFinite) {
-    latch_fault(FaultCause::kNonFiniteCommand);
-  } else {
-    JointCommand command;
-    command.tau_active = record_.tau_command;
-    if (backend_.write(t_s, command) != HalStatus::kOk) latch_fault(FaultCause::kBackendWriteError);
+  TickStatus status = TickStatus::kOk;
+  if (mode_ != Mode::kFault) {
+    const SafetyFilterStatus filtered = safety_.filter(record_.tau_requested, dt, record_.tau_command);
+    limited_last_tick_ = filtered != SafetyFilterStatus::kOk;
+    status = limited_last_tick_ ? TickStatus::kLimited : TickStatus::kOk;
+    if (filtered == SafetyFilterStatus::kNonFinite) {
+      latch_fault(FaultCause::kNonFiniteCommand);
+    } else {
+      JointCommand command;
+      command.tau_active = record_.tau_command;
+      if (backend_.write(t_s, command) != HalStatus::kOk) latch_fault(FaultCause::kBackendWriteError);
+    }
   }
   if (mode_ == Mode::kFault) {
-    write_safe_output(t_s);
+    write_safe_output(t_s, dt, true);
     status = TickStatus::kFault;
   }
-  record_.mode = mode_;
-  record_.fault = fault_;
-  record_.status = status;
-  record_.move = move_.outcome;
-  record_.estimator_fallback = estimator_fallback_;
+  finish_tick(status);
   return status;
 }
 

@@ -81,21 +81,30 @@ bool SimBackend::on_configure() { return true; }
 bool SimBackend::on_activate() { return true; }
 bool SimBackend::on_deactivate() {
   tau_command_.setZero();
-  brakes_engaged_ = true;
-  return true;
+  return do_set_brakes(true);
 }
 bool SimBackend::on_recover() { return true; }
 void SimBackend::on_error() noexcept {
   tau_command_.setZero();
-  brakes_engaged_ = true;
+  do_set_brakes(true);
+}
+
+bool SimBackend::fault_active(InjectedFaultType type, double t_s) const noexcept {
+  for (std::size_t i = 0; i < faults_.size(); ++i)
+    if (faults_[i].type == type && faults_[i].active(t_s)) return true;
+  return false;
 }
 
 bool SimBackend::do_set_brakes(bool engaged) noexcept {
+  brakes_requested_ = engaged;
+  // A failed brake does not engage; the feedback (JointState::brakes_engaged) tells the truth.
+  if (engaged && fault_active(InjectedFaultType::kBrakeFailure, t_)) return true;
   brakes_engaged_ = engaged;
   return true;
 }
 
-bool SimBackend::do_write(double, const JointCommand& command) noexcept {
+bool SimBackend::do_write(double t_s, const JointCommand& command) noexcept {
+  if (fault_active(InjectedFaultType::kWriteError, t_s)) return false;
   // A drive refuses a non-finite set-point; the supervisor never sends one.
   if (!command.tau_active.allFinite()) return false;
   tau_command_ = command.tau_active;
@@ -127,8 +136,15 @@ void SimBackend::update_wrist_from_environment() noexcept {
 
 void SimBackend::integrate_step(double h) noexcept {
   const JointLimits* limits = config_.plant_model.joint_limits.data();
+  // A brake whose failure has ended engages if the controller still wants it.
+  if (brakes_requested_ && !brakes_engaged_ && !fault_active(InjectedFaultType::kBrakeFailure, t_)) brakes_engaged_ = true;
   for (int i = 0; i < kNumActiveJoints; ++i) {
-    const double limit = limits[i].torque_max_nm;
+    double limit = limits[i].torque_max_nm;
+    for (std::size_t f = 0; f < faults_.size(); ++f) {
+      const InjectedFault& fault = faults_[f];
+      if (fault.type == InjectedFaultType::kTorqueDerating && fault.applies_to(i) && fault.active(t_))
+        limit = std::min(limit, fault.magnitude);
+    }
     tau_applied_(i) = lifecycle_state() == LifecycleState::kActive
                           ? std::max(-limit, std::min(limit, tau_command_(i)))
                           : 0.0;
@@ -174,8 +190,35 @@ double SimBackend::measure(double angle, int joint_index) noexcept {
   return counts * resolution;
 }
 
+void SimBackend::apply_encoder_faults(double t_s, JointState& state) noexcept {
+  for (int j = 0; j < kNumJoints; ++j) {
+    double& reading = j < kNumActiveJoints ? state.q_active(j) : state.q_passive(j - kNumActiveJoints);
+    bool stuck = false;
+    for (std::size_t f = 0; f < faults_.size(); ++f) {
+      const InjectedFault& fault = faults_[f];
+      if (!fault.applies_to(j) || !fault.active(t_s)) continue;
+      switch (fault.type) {
+        case InjectedFaultType::kEncoderDropout: reading = 0.0; break;
+        case InjectedFaultType::kEncoderJump: reading += fault.magnitude; break;
+        case InjectedFaultType::kEncoderNoiseBurst: reading += fault.magnitude * noise_(noise_rng_); break;
+        case InjectedFaultType::kEncoderStuck:
+          stuck = true;
+          if (!stuck_captured_[j]) {
+            stuck_reading_[j] = reading;
+            stuck_captured_[j] = true;
+          }
+          reading = stuck_reading_[j];
+          break;
+        default: break;
+      }
+    }
+    if (!stuck) stuck_captured_[j] = false;
+  }
+}
+
 bool SimBackend::do_read(double t_s, JointState& state) noexcept {
   if (!std::isfinite(t_s)) return false;
+  if (fault_active(InjectedFaultType::kReadError, t_s)) return false;
   if (!time_started_) {
     t_ = t_s;
     time_started_ = true;
@@ -192,13 +235,16 @@ bool SimBackend::do_read(double t_s, JointState& state) noexcept {
   state.stamp_s = t_s;
   for (int i = 0; i < kNumActiveJoints; ++i) state.q_active(i) = measure(q_(i), i);
   for (int i = 0; i < kNumPassiveJoints; ++i) state.q_passive(i) = measure(q_passive_(i), kNumActiveJoints + i);
-  // Velocity as a drive reports it: the difference of successive encoder readings.
+  // Velocity as a drive reports it: the difference of its own (motor-side)
+  // encoder readings, taken before the position path's injected faults, so
+  // that a failing joint-position signal disagrees with the drive.
   if (has_previous_measure_ && t_s > t_measured_previous_) {
     state.qd_active = (state.q_active - q_measured_previous_) / (t_s - t_measured_previous_);
   } else {
     state.qd_active.setZero();
   }
   q_measured_previous_ = state.q_active;
+  apply_encoder_faults(t_s, state);
   t_measured_previous_ = t_s;
   has_previous_measure_ = true;
   state.tau_active = tau_applied_;

@@ -57,6 +57,7 @@ struct FaultCase {
   const char* name;
   void (*inject)(ScriptedBackend&);
   FaultCause expected;
+  bool inject_keeps_failing_reads = false;
 };
 
 class SupervisorFaults : public ::testing::TestWithParam<FaultCase> {};
@@ -70,11 +71,21 @@ TEST_P(SupervisorFaults, LatchSafeOutputAndExplicitRecover) {
   EXPECT_EQ(sup.tick(6e-3), TickStatus::kFault);
   EXPECT_EQ(sup.mode(), Mode::kFault);
   EXPECT_EQ(sup.fault_cause(), GetParam().expected);
-  // The safe output within the same tick: brakes on, zero torque.
+  // The safe output within the same tick: brakes on; until they report
+  // engaged the motors hold the arm (gravity), then zero torque.
   EXPECT_TRUE(backend.brakes_engaged());
-  EXPECT_EQ(sup.last_tick().tau_command, Eigen::Vector3d::Zero());
-  if (backend.lifecycle_state() == LifecycleState::kActive) {
-    EXPECT_EQ(backend.last_command().tau_active, Eigen::Vector3d::Zero());
+  Kinematics kin{ApolloModel{}};
+  const Eigen::Vector3d hold = kin.gravity_torque(NominalPose::active_joints_rad());
+  EXPECT_TRUE(sup.last_tick().tau_command.isZero() || (sup.last_tick().tau_command - hold).norm() < 0.05);
+  if (backend.lifecycle_state() != LifecycleState::kActive) {
+    EXPECT_TRUE(sup.last_tick().tau_command.isZero());
+  }
+  if (!GetParam().inject_keeps_failing_reads) {
+    EXPECT_EQ(sup.tick(6.5e-3), TickStatus::kFault);
+    EXPECT_EQ(sup.last_tick().tau_command, Eigen::Vector3d::Zero());
+    if (backend.lifecycle_state() == LifecycleState::kActive) {
+      EXPECT_EQ(backend.last_command().tau_active, Eigen::Vector3d::Zero());
+    }
   }
   // Latched: the cause goes away, the fault stays; requests are refused.
   backend.heal();
@@ -92,11 +103,15 @@ TEST_P(SupervisorFaults, LatchSafeOutputAndExplicitRecover) {
 INSTANTIATE_TEST_SUITE_P(
     EveryCause, SupervisorFaults,
     ::testing::Values(
-        FaultCase{"read_error", [](ScriptedBackend& b) { b.fail_reads = true; }, FaultCause::kBackendReadError},
+        FaultCase{"read_error", [](ScriptedBackend& b) { b.fail_reads = true; }, FaultCause::kBackendReadError, true},
         FaultCase{"write_error", [](ScriptedBackend& b) { b.fail_writes = true; }, FaultCause::kBackendWriteError},
         FaultCase{"nan_position", [](ScriptedBackend& b) { b.scripted_state.q_active(1) = kNaN; }, FaultCause::kNonFiniteState},
         FaultCase{"inf_passive", [](ScriptedBackend& b) { b.scripted_state.q_passive(2) = kInf; }, FaultCause::kNonFiniteState},
-        FaultCase{"nan_torque", [](ScriptedBackend& b) { b.scripted_state.tau_active(0) = kNaN; }, FaultCause::kNonFiniteState}),
+        FaultCase{"nan_torque", [](ScriptedBackend& b) { b.scripted_state.tau_active(0) = kNaN; }, FaultCause::kNonFiniteState},
+        FaultCase{"encoder_jump", [](ScriptedBackend& b) { b.scripted_state.q_active(2) += 0.05; },
+                  FaultCause::kEncoderJump},
+        FaultCase{"wrist_encoder_jump", [](ScriptedBackend& b) { b.scripted_state.q_passive(0) += 0.1; },
+                  FaultCause::kEncoderJump}),
     [](const ::testing::TestParamInfo<FaultCase>& param_info) { return std::string(param_info.param.name); });
 
 TEST(SupervisorFaultsClock, TimeGoingBackwardsLatches) {
@@ -138,9 +153,15 @@ TEST(SupervisorHostileInputs, TorqueAlwaysFiniteAndWithinLimits) {
       EXPECT_TRUE(within_limits(sup.last_tick().tau_command, model));
       EXPECT_TRUE(within_limits(backend.last_command().tau_active, model));
     }
-    faults += sup.mode() == Mode::kFault;
+    if (sup.mode() == Mode::kFault) {
+      ++faults;
+      // Wild readings are glitches: each fault has its named cause.
+      EXPECT_TRUE(sup.fault_cause() == FaultCause::kEncoderJump || sup.fault_cause() == FaultCause::kVelocityLimit ||
+                  sup.fault_cause() == FaultCause::kFollowingError)
+          << to_string(sup.fault_cause());
+    }
   }
-  EXPECT_EQ(faults, 0);  // finite readings never need a fault: the filter keeps them safe
+  EXPECT_GT(faults, 0);
 }
 
 // ---- the paper's behaviours on the simulated arm ------------------------------------------
@@ -275,23 +296,25 @@ TEST(SupervisorEstimator, AStaleEstimatorMakesTargetingFallBackToTheFixedModel) 
   ScriptedBackend backend;
   Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
   ASSERT_EQ(sup.enable(0.0), CommandStatus::kAccepted);
-  auto estimator = std::make_shared<FixedEstimator>(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal());
+  // An estimator that refuses any step over 0.2 mm per sample as a glitch.
+  EstimatorLimits strict;
+  strict.max_step_m = 2e-4;
+  auto estimator = std::make_shared<FixedEstimator>(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal(), 1e-4, strict);
   sup.attach_estimator(estimator);
   int k = 0;
   for (; k < 50; ++k) sup.tick((k + 1) * 1e-3);
   EXPECT_FALSE(sup.estimator_fallback());
   EXPECT_NEAR(sup.last_tick().I_J(0, 0), -0.3, 1e-12);
-  // The tip reading jumps by 0.5 m every 10 ms (a broken wrist encoder): every sample is rejected.
-  const Eigen::Vector3d good = backend.scripted_state.q_passive;
-  for (int n = 0; n < 5; ++n) {
-    backend.scripted_state.q_passive = good + Eigen::Vector3d::Constant(n % 2 ? 2.0 : -2.0);
-    for (int i = 0; i < 10; ++i, ++k) sup.tick((k + 1) * 1e-3);
+  // The arm moves 0.5 mm per 10 ms: every sample is rejected, the estimate is not kept up.
+  for (int i = 0; i < 50; ++i, ++k) {
+    backend.scripted_state.q_active(0) += 2.6e-4;  // W at 0.19 m from the axis: ~0.05 mm per tick
+    sup.tick((k + 1) * 1e-3);
   }
+  EXPECT_NE(sup.mode(), Mode::kFault);
   EXPECT_TRUE(sup.estimator_fallback());
   EXPECT_TRUE(sup.last_tick().estimator_fallback);
   EXPECT_NEAR(sup.last_tick().I_J(0, 0), ControllerConfig{}.targeting.fallback_J(0, 0), 1e-12);
-  // Good samples again: back to the estimator.
-  backend.scripted_state.q_passive = good;
+  // Still again: samples are used (skipped as too small) and the estimator is back.
   for (int i = 0; i < 30; ++i, ++k) sup.tick((k + 1) * 1e-3);
   EXPECT_FALSE(sup.estimator_fallback());
   EXPECT_NEAR(sup.last_tick().I_J(0, 0), -0.3, 1e-12);

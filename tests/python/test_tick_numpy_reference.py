@@ -22,11 +22,12 @@ def test_cpp_locked_tick_equals_numpy_reference():
     limited_ticks = 0
     for k in range(1, 2001):
         q = q + rng.normal(scale=2e-4, size=3)  # an arm wandering around the set-point
-        passive = qp + rng.normal(scale=1e-2, size=3)
+        passive = qp + rng.normal(scale=1e-3, size=3)  # the wrist jittering (below the encoder-jump bound)
         backend.script(q_active=q, q_passive=passive)
         supervisor.tick(k * 1e-3)
         tau_ref, W_ref, T_ref = reference.tick(q, passive, 1e-3)
         record = supervisor.last_tick
+        assert supervisor.mode == fw.Mode.LOCKED, supervisor.fault_cause
         np.testing.assert_allclose(record.O_W, W_ref, atol=1e-14)
         np.testing.assert_allclose(record.O_T, T_ref, atol=1e-14)
         np.testing.assert_allclose(record.tau_command, tau_ref, atol=1e-10, rtol=0)

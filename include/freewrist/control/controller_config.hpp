@@ -67,6 +67,30 @@ struct WatchdogConfig {
   void validate(const char* owner) const;
 };
 
+/// What the supervisor watches on every tick (each a latched FAULT).
+struct MonitorConfig {
+  /// A reading that moves more than v_max dt + this in one tick is an encoder jump.
+  double encoder_jump_margin_rad = 0.005;
+  /// |W_setpoint - W| beyond this in LOCKED or ADJUSTMENT is a following error
+  /// (a 5 N push moves W by ~12 mm; 40 mm means the arm is not where it is told).
+  double following_error_limit_m = 0.04;
+  /// A motorised joint's filtered speed beyond this x its limit is a fault.
+  double velocity_limit_scale = 1.0;
+  /// The joint velocity from the position readings must agree with the
+  /// drives' own velocity (both low-pass filtered alike) within this; a
+  /// longer disagreement than velocity_mismatch_ticks is a stuck or failing
+  /// position signal. 0 disables (a backend without drive velocity).
+  double velocity_mismatch_limit_rad_s = 0.2;
+  int velocity_mismatch_ticks = 30;
+  /// The brakes must report engaged within this many ticks of being asked.
+  int brake_engage_timeout_ticks = 20;
+  /// While the brakes are asked but not engaged (engaging, or failed), the
+  /// motors hold the arm: gravity compensation and this joint damping.
+  double brake_wait_damping_nm_s_rad = 0.5;
+
+  void validate(const char* owner) const;
+};
+
 struct ControllerConfig {
   double period_s = 1e-3;  // the 1 kHz torque loop
   WristImpedanceGains impedance;
@@ -82,6 +106,9 @@ struct ControllerConfig {
   SetpointLimits adjustment;
   TargetingConfig targeting;
   WatchdogConfig watchdog;
+  MonitorConfig monitor;
+  /// Ticks kept by the flight recorder (dumped when a FAULT latches).
+  int flight_recorder_ticks = 2000;
 
   /// Throws ConfigError naming the first invalid field.
   void validate() const;

@@ -20,9 +20,12 @@ class VelocityEstimator {
   /// Returns the filtered velocity. dt <= 0 or non-finite input keeps the last value.
   const Eigen::Vector3d& update(const Eigen::Vector3d& q, double dt_s) noexcept;
   const Eigen::Vector3d& velocity() const noexcept { return velocity_; }
+  /// The same low-pass on a velocity measured directly (a drive's report), at the nominal period.
+  const Eigen::Vector3d& update_rate(const Eigen::Vector3d& qd) noexcept;
 
  private:
   double cutoff_rad_s_;
+  double period_s_;
   Eigen::Vector3d q_previous_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d velocity_ = Eigen::Vector3d::Zero();
   bool primed_ = false;

@@ -18,7 +18,9 @@
 #include <Eigen/Core>
 
 #include "freewrist/control/controller_config.hpp"
+#include "freewrist/control/flight_recorder.hpp"
 #include "freewrist/control/laws.hpp"
+#include "freewrist/control/tick_record.hpp"
 #include "freewrist/control/targeting.hpp"
 #include "freewrist/estimation/estimator.hpp"
 #include "freewrist/estimation/insertion_frame.hpp"
@@ -27,69 +29,6 @@
 #include "freewrist/model/apollo_model.hpp"
 
 namespace freewrist {
-
-enum class Mode : int {
-  kDisabled = 0,
-  kFree = 1,        // gravity compensation only: the clinician moves the probe
-  kLocked = 2,      // impedance at W around the captured set-point
-  kAdjustment = 3,  // the robot moves W itself along a smooth set-point
-  kFault = 4,
-};
-
-enum class FaultCause : int {
-  kNone = 0,
-  kBackendReadError = 1,
-  kBackendWriteError = 2,
-  kNonFiniteState = 3,
-  kNonFiniteCommand = 4,
-  kClockNotMonotonic = 5,
-  kWatchdog = 6,  // a tick came too late, or too many overruns in a row
-};
-
-enum class CommandStatus : int {
-  kAccepted = 0,
-  kRejectedInFault = 1,     // recover() first
-  kRejectedDisabled = 2,    // enable() first
-  kRejectedInvalid = 3,     // not a mode you can request, or a non-finite target
-  kBackendError = 4,        // the backend refused a lifecycle step
-  kRejectedNoEstimator = 5,       // a tip move needs an attached estimator of J
-  kRejectedOutsideWorkspace = 6,  // the tip target is outside the workspace (or non-finite)
-  kRejectedIllConditioned = 7,    // J is too ill-conditioned to invert safely
-  kRejectedStepTooLarge = 8,      // J^-1 would send W further than max_wrist_step_m
-};
-
-enum class TickStatus : int {
-  kOk = 0,
-  kLimited = 1,   // the safety filter saturated or rate-limited the law
-  kDisabled = 2,  // nothing commanded
-  kFault = 3,     // in FAULT: the safe output
-};
-
-const char* to_string(Mode mode);
-const char* to_string(FaultCause cause);
-const char* to_string(CommandStatus status);
-const char* to_string(TickStatus status);
-
-/// Everything one tick saw and did (base frame).
-struct TickRecord {
-  double t_s = 0.0;
-  Mode mode = Mode::kDisabled;
-  FaultCause fault = FaultCause::kNone;
-  TickStatus status = TickStatus::kDisabled;
-  Eigen::Vector3d q_active = Eigen::Vector3d::Zero();
-  Eigen::Vector3d qd_filtered = Eigen::Vector3d::Zero();
-  Eigen::Vector3d q_passive = Eigen::Vector3d::Zero();
-  Eigen::Vector3d O_W = Eigen::Vector3d::Zero();
-  Eigen::Vector3d O_T = Eigen::Vector3d::Zero();
-  Eigen::Vector3d O_W_setpoint = Eigen::Vector3d::Zero();
-  Eigen::Vector3d O_T_setpoint = Eigen::Vector3d::Zero();   // closed-loop tip set-point (else T)
-  Eigen::Vector3d O_force_at_W = Eigen::Vector3d::Zero();   // the law's Cartesian force
-  Eigen::Vector3d tau_requested = Eigen::Vector3d::Zero();  // before the safety filter
-  Eigen::Vector3d tau_command = Eigen::Vector3d::Zero();    // what was written
-  Eigen::Matrix3d I_J = Eigen::Matrix3d::Identity();        // the J targeting uses (insertion frame)
-  bool estimator_fallback = false;                          // stale estimator: the fixed model is in use
-  MoveOutcome move = MoveOutcome::kNone;                    // of the current / last tip move
-};
 
 class Supervisor {
  public:
@@ -146,6 +85,10 @@ class Supervisor {
   bool estimator_fallback() const noexcept { return estimator_fallback_; }
   /// Ticks that came later than the watchdog's overrun tolerance, in total.
   std::uint64_t overruns() const noexcept { return overruns_; }
+  /// The brakes were asked to engage and did not report engaged in time.
+  bool brake_failure() const noexcept { return brake_failure_; }
+  /// The last ticks, and their frozen copy at the first FAULT since recover().
+  const FlightRecorder& flight_recorder() const noexcept { return recorder_; }
 
   // ---- the real-time cycle -------------------------------------------------------
   TickStatus tick(double t_s) noexcept;
@@ -164,7 +107,9 @@ class Supervisor {
   bool state_is_finite() const noexcept;
   void update_kinematics() noexcept;
   void latch_fault(FaultCause cause) noexcept;
-  void write_safe_output(double t_s) noexcept;
+  void write_safe_output(double t_s, double dt_s, bool state_fresh) noexcept;
+  FaultCause check_readings(double dt_s) const noexcept;
+  void finish_tick(TickStatus status) noexcept;
   void capture_lock() noexcept;
   void refresh_jacobian() noexcept;
   void run_estimator() noexcept;
@@ -177,6 +122,7 @@ class Supervisor {
   ControllerConfig config_;
   Kinematics kinematics_;
   VelocityEstimator velocity_;
+  VelocityEstimator drive_velocity_;  // the drives' reported velocity, filtered like velocity_
   WristImpedanceLaw impedance_;
   SafetyFilter safety_;
   SetpointGenerator setpoint_;
@@ -199,6 +145,12 @@ class Supervisor {
   bool J_invertible_ = true;
   int estimator_failures_in_a_row_ = 0;
   bool estimator_fallback_ = false;
+  // monitoring
+  Eigen::Matrix<double, 6, 1> q_previous_reading_ = Eigen::Matrix<double, 6, 1>::Zero();
+  bool has_previous_reading_ = false;
+  int brake_wait_ticks_ = 0;
+  int velocity_mismatch_ticks_ = 0;
+  bool brake_failure_ = false;
   // watchdog
   int overruns_in_a_row_ = 0;
   std::uint64_t overruns_ = 0;
@@ -216,6 +168,7 @@ class Supervisor {
   bool has_last_t_ = false;
   bool limited_last_tick_ = false;
   std::uint64_t tick_count_ = 0;
+  FlightRecorder recorder_;  // last: its buffers are sized from config_
 };
 
 }  // namespace freewrist

@@ -15,6 +15,9 @@ class ScriptedBackend final : public JointBackend {
 
   /// What the next reads return (stamp and brake feedback are filled in by read).
   JointState scripted_state;
+  /// The drive velocity reported: the difference of successive scripted
+  /// positions (as a drive differentiates its encoder); false: scripted_state.qd_active.
+  bool derive_velocity = true;
   bool fail_reads = false;
   bool fail_writes = false;
 
@@ -36,6 +39,9 @@ class ScriptedBackend final : public JointBackend {
 
  private:
   JointCommand last_command_;
+  Eigen::Vector3d q_previous_ = Eigen::Vector3d::Zero();
+  double t_previous_ = 0.0;
+  bool has_previous_ = false;
   bool brakes_ = true;
   unsigned long writes_ = 0;
 };

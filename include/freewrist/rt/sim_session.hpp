@@ -50,6 +50,10 @@ class SimSession {
   double period_s() const { return supervisor_.config().period_s; }
 
   CommandStatus enable() { return supervisor_.enable(t_s_); }
+  /// A late tick: time advances by n periods without a tick (the loop stalled).
+  void skip_ticks(Eigen::Index n) noexcept {
+    if (n > 0) tick_index_ += n;
+  }
 
   /// Runs n_ticks ticks. O_external_force: empty (keep the backend's current
   /// external force), 1x3 (constant) or n_ticks x 3 (one row per tick).

@@ -9,6 +9,7 @@
 // the last write, then samples the encoders.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <random>
@@ -19,6 +20,7 @@
 #include "freewrist/kinematics/kinematics.hpp"
 #include "freewrist/model/apollo_model.hpp"
 #include "freewrist/sim/environment.hpp"
+#include "freewrist/sim/fault_injection.hpp"
 
 namespace freewrist {
 
@@ -53,6 +55,11 @@ class SimBackend final : public JointBackend {
   /// hand), added to the environment's; holds until changed.
   void set_external_wrist_force(const Eigen::Vector3d& O_force_n) noexcept;
   const Eigen::Vector3d& external_wrist_force() const noexcept { return O_external_force_; }
+
+  /// Faults to inject, scripted in time (configuration time; see fault_injection.hpp).
+  void inject(const InjectedFault& fault) { faults_.add(fault); }
+  void clear_injected_faults() noexcept { faults_.clear(); }
+  const FaultSchedule& injected_faults() const noexcept { return faults_; }
 
   /// Replace the environment (configuration time).
   void set_environment(std::shared_ptr<WristEnvironment> environment);
@@ -91,6 +98,8 @@ class SimBackend final : public JointBackend {
   void integrate_step(double h) noexcept;
   void update_wrist_from_environment() noexcept;
   double measure(double angle, int joint_index) noexcept;
+  void apply_encoder_faults(double t_s, JointState& state) noexcept;
+  bool fault_active(InjectedFaultType type, double t_s) const noexcept;
 
   SimBackendConfig config_;
   Kinematics plant_;
@@ -116,6 +125,10 @@ class SimBackend final : public JointBackend {
   std::uint64_t environment_failures_ = 0;
   EnvironmentStatus last_environment_status_ = EnvironmentStatus::kOk;
   std::uint64_t wrist_limit_hits_ = 0;
+  FaultSchedule faults_;
+  std::array<double, kNumJoints> stuck_reading_{};
+  std::array<bool, kNumJoints> stuck_captured_{};
+  bool brakes_requested_ = true;  // what the controller asked (a failed brake ignores it)
 };
 
 }  // namespace freewrist

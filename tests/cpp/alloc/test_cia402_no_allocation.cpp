@@ -45,7 +45,8 @@ TEST(Cia402NoAllocation, SupervisorTicksInEveryModeAndTheFaultPathAllocateNothin
   session.rig().physics().set_external_wrist_force(Eigen::Vector3d(0.0, 0.0, 5.0));
   for (int k = 0; k < 2000; ++k) session.tick();  // LOCKED, pushed
   ASSERT_EQ(session.supervisor().request_mode(Mode::kFree), CommandStatus::kAccepted);
-  for (int k = 0; k < 2000; ++k) session.tick();  // FREE
+  session.rig().physics().set_external_wrist_force(Eigen::Vector3d(0.0, 0.0, 0.5));
+  for (int k = 0; k < 2000; ++k) session.tick();  // FREE, gently pushed (5 N would throw the arm into the wrist's singularity: a FAULT)
   session.rig().physics().set_external_wrist_force(Eigen::Vector3d::Zero());
   ASSERT_EQ(session.supervisor().request_mode(Mode::kAdjustment), CommandStatus::kAccepted);
   ASSERT_EQ(session.supervisor().set_wrist_goal(session.supervisor().last_tick().O_W + Eigen::Vector3d(0.0, 0.01, 0.0)),

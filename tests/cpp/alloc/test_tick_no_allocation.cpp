@@ -41,7 +41,8 @@ TEST(NoAllocation, TenThousandTicksInEveryModeAllocateNothing) {
   backend.set_external_wrist_force(Eigen::Vector3d(0.0, 0.0, 5.0));
   run(2500);  // LOCKED, pushed
   ASSERT_EQ(supervisor.request_mode(Mode::kFree), CommandStatus::kAccepted);
-  run(2500);  // FREE, pushed
+  backend.set_external_wrist_force(Eigen::Vector3d(0.0, 0.0, 0.5));
+  run(2500);  // FREE, gently pushed (5 N for 2.5 s would throw the arm into the wrist's singularity: a FAULT)
   backend.set_external_wrist_force(Eigen::Vector3d::Zero());
   ASSERT_EQ(supervisor.request_mode(Mode::kAdjustment), CommandStatus::kAccepted);
   ASSERT_EQ(supervisor.set_wrist_goal(supervisor.last_tick().O_W + Eigen::Vector3d(0.0, 0.01, 0.0)),

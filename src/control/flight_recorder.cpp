@@ -1,0 +1,32 @@
+#include "freewrist/control/flight_recorder.hpp"
+
+#include "freewrist/config_error.hpp"
+
+namespace freewrist {
+
+FlightRecorder::FlightRecorder(std::size_t capacity) {
+  if (capacity == 0) throw ConfigError("FlightRecorder.capacity: must be >= 1");
+  ring_.resize(capacity);
+  dump_.resize(capacity);
+}
+
+void FlightRecorder::push(const TickRecord& record) noexcept {
+  ring_[next_] = record;
+  next_ = (next_ + 1) % ring_.size();
+  ++count_;
+}
+
+const TickRecord& FlightRecorder::at(std::size_t i) const noexcept {
+  const std::size_t n = size();
+  const std::size_t oldest = count_ < ring_.size() ? 0 : next_;
+  return ring_[(oldest + (i < n ? i : n - 1)) % ring_.size()];
+}
+
+void FlightRecorder::freeze() noexcept {
+  if (dump_size_ > 0) return;
+  const std::size_t n = size();
+  for (std::size_t i = 0; i < n; ++i) dump_[i] = at(i);
+  dump_size_ = n;
+}
+
+}  // namespace freewrist
