@@ -9,6 +9,12 @@ DoubleArray as_double_array(const py::handle& value, const char* name) {
   if (value.is_none()) throw py::type_error(std::string(name) + ": expected an array of numbers, got None");
   if (py::isinstance<py::str>(value) || py::isinstance<py::bytes>(value))
     throw py::type_error(std::string(name) + ": expected an array of numbers, got a string");
+  if (py::isinstance<py::array>(value)) {
+    const char kind = py::reinterpret_borrow<py::array>(value).dtype().kind();
+    // forcecast would silently drop an imaginary part or parse objects: refuse them.
+    if (kind == 'c' || kind == 'O' || kind == 'U' || kind == 'S' || kind == 'V')
+      throw py::type_error(std::string(name) + ": expected an array of real numbers, got dtype kind '" + kind + "'");
+  }
   py::array_t<double, py::array::c_style | py::array::forcecast> array;
   try {
     array = DoubleArray::ensure(value);

@@ -14,6 +14,7 @@ import sys
 COMMAND_MODULES = [
     "freewrist.demo",
     "freewrist.stability",
+    "freewrist.reliability",
     "freewrist.replay",
     "freewrist.experiments.reconstruction",
     "freewrist.experiments.targeting",

@@ -168,7 +168,10 @@ CommandStatus Supervisor::disable() {
     backend_.write(t_last_, zero);
     backend_.deactivate();
   }
+  record_.tau_requested.setZero();
+  record_.tau_command.setZero();
   if (mode_ != Mode::kFault) mode_ = Mode::kDisabled;
+  record_.mode = mode_;
   return mode_ == Mode::kFault ? CommandStatus::kRejectedInFault : CommandStatus::kAccepted;
 }
 

@@ -8,13 +8,15 @@ target_include_directories(freewrist_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}"
 target_link_libraries(freewrist_tests PRIVATE freewrist::freewrist GTest::gtest_main freewrist_warnings)
 gtest_discover_tests(freewrist_tests DISCOVERY_MODE PRE_TEST)
 
-# The allocation-counting tests replace the global operator new and delete,
-# so they live in their own executable.
-file(GLOB FREEWRIST_ALLOC_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/alloc/*.cpp")
-add_executable(freewrist_alloc_tests ${FREEWRIST_ALLOC_TEST_SOURCES})
-target_include_directories(freewrist_alloc_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
-target_link_libraries(freewrist_alloc_tests PRIVATE freewrist::freewrist GTest::gtest_main freewrist_warnings)
-gtest_discover_tests(freewrist_alloc_tests DISCOVERY_MODE PRE_TEST)
+# The allocation-counting tests replace the malloc family, so they live in
+# their own executable; not in a sanitizer build, whose malloc is the sanitizer's.
+if(NOT FREEWRIST_SANITIZE)
+  file(GLOB FREEWRIST_ALLOC_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/alloc/*.cpp")
+  add_executable(freewrist_alloc_tests ${FREEWRIST_ALLOC_TEST_SOURCES})
+  target_include_directories(freewrist_alloc_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  target_link_libraries(freewrist_alloc_tests PRIVATE freewrist::freewrist GTest::gtest_main freewrist_warnings)
+  gtest_discover_tests(freewrist_alloc_tests DISCOVERY_MODE PRE_TEST)
+endif()
 
 # A downstream real-time process: install the package into a scratch prefix,
 # then configure, build and run tests/downstream against it with find_package.

@@ -1,0 +1,115 @@
+// SimBackend's injected faults, each as the backend's output shows it.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "freewrist/control/flight_recorder.hpp"
+#include "freewrist/sim/sim_backend.hpp"
+
+namespace freewrist {
+namespace {
+
+class Injected : public ::testing::Test {
+ protected:
+  SimBackend backend{SimBackendConfig{}};
+  JointState state;
+  void SetUp() override {
+    backend.configure();
+    backend.activate();
+  }
+  InjectedFault fault(InjectedFaultType type, int joint, double t0, double t1 = 1e300, double magnitude = 0.0) {
+    InjectedFault f;
+    f.type = type;
+    f.joint = joint;
+    f.t_start_s = t0;
+    f.t_end_s = t1;
+    f.magnitude = magnitude;
+    return f;
+  }
+};
+
+TEST_F(Injected, EncoderFaultsShowInTheReadingsOnlyWhileActive) {
+  backend.inject(fault(InjectedFaultType::kEncoderDropout, 1, 0.010, 0.020));
+  backend.inject(fault(InjectedFaultType::kEncoderJump, 3, 0.030, 0.040, 0.1));
+  ASSERT_EQ(backend.read(0.005, state), HalStatus::kOk);
+  const double q1 = state.q_active(1), q4 = state.q_passive(0);
+  backend.read(0.015, state);
+  EXPECT_EQ(state.q_active(1), 0.0);
+  backend.read(0.025, state);
+  EXPECT_NEAR(state.q_active(1), q1, 1e-4);
+  backend.read(0.035, state);
+  EXPECT_NEAR(state.q_passive(0) - q4, 0.1, 1e-3);
+  backend.read(0.045, state);
+  EXPECT_NEAR(state.q_passive(0), q4, 1e-3);
+}
+
+TEST_F(Injected, AStuckEncoderFreezesWhileTheDriveVelocityTellsTheTruth) {
+  backend.set_brakes(false);
+  backend.set_external_wrist_force(Eigen::Vector3d(0, 3.0, 0));  // the arm moves (joint 1 turns)
+  backend.inject(fault(InjectedFaultType::kEncoderStuck, 0, 0.0));
+  backend.read(0.0, state);
+  const double frozen = state.q_active(0);
+  for (int k = 1; k <= 200; ++k) backend.read(k * 1e-3, state);
+  EXPECT_EQ(state.q_active(0), frozen);
+  EXPECT_GT(std::abs(backend.true_q_active()(0) - frozen), 1e-3);
+  EXPECT_GT(std::abs(state.qd_active(0)), 0.01);  // the drive's own velocity still moves
+}
+
+TEST_F(Injected, ReadWriteErrorsDeratingAndBrakeFailure) {
+  backend.inject(fault(InjectedFaultType::kReadError, -1, 0.010, 0.011));
+  EXPECT_EQ(backend.read(0.005, state), HalStatus::kOk);
+  EXPECT_EQ(backend.read(0.0105, state), HalStatus::kError);
+  EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kError);
+  EXPECT_TRUE(backend.brakes_engaged());
+  ASSERT_EQ(backend.recover(), HalStatus::kOk);
+  backend.activate();
+  backend.clear_injected_faults();
+
+  backend.inject(fault(InjectedFaultType::kWriteError, -1, 0.02, 0.03));
+  JointCommand command;
+  EXPECT_EQ(backend.write(0.015, command), HalStatus::kOk);
+  EXPECT_EQ(backend.write(0.025, command), HalStatus::kError);
+  backend.recover();
+  backend.activate();
+  backend.clear_injected_faults();
+
+  backend.inject(fault(InjectedFaultType::kTorqueDerating, 1, 0.0, 1e300, 2.0));
+  backend.set_brakes(false);
+  command.tau_active << 0.0, 15.0, 0.0;
+  backend.write(0.04, command);
+  backend.read(0.041, state);
+  EXPECT_DOUBLE_EQ(state.tau_active(1), 2.0);
+
+  backend.inject(fault(InjectedFaultType::kBrakeFailure, -1, 0.0));
+  EXPECT_EQ(backend.set_brakes(true), HalStatus::kOk);  // asked...
+  backend.read(0.042, state);
+  EXPECT_FALSE(state.brakes_engaged);  // ...but the feedback tells the truth
+  backend.clear_injected_faults();
+  backend.read(0.043, state);
+  EXPECT_TRUE(state.brakes_engaged);  // once the failure is over, the brake engages
+}
+
+TEST(FlightRecorder, KeepsTheLastTicksInOrderAndFreezesOnce) {
+  FlightRecorder recorder(4);
+  TickRecord r;
+  for (int k = 1; k <= 6; ++k) {
+    r.t_s = k;
+    recorder.push(r);
+  }
+  ASSERT_EQ(recorder.size(), 4u);
+  EXPECT_DOUBLE_EQ(recorder.at(0).t_s, 3.0);
+  EXPECT_DOUBLE_EQ(recorder.at(3).t_s, 6.0);
+  recorder.freeze();
+  r.t_s = 7;
+  recorder.push(r);
+  recorder.freeze();  // a second freeze keeps the first fault's context
+  EXPECT_EQ(recorder.dump_size(), 4u);
+  EXPECT_DOUBLE_EQ(recorder.dump_at(3).t_s, 6.0);
+  EXPECT_DOUBLE_EQ(recorder.at(3).t_s, 7.0);
+  recorder.clear_dump();
+  EXPECT_FALSE(recorder.has_dump());
+  EXPECT_THROW(FlightRecorder(0), ConfigError);
+}
+
+}  // namespace
+}  // namespace freewrist
