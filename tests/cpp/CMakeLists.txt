@@ -18,6 +18,16 @@ if(NOT FREEWRIST_SANITIZE)
   gtest_discover_tests(freewrist_alloc_tests DISCOVERY_MODE PRE_TEST)
 endif()
 
+# Tests that need real hardware: only when an interface is named at configure
+# time (e.g. FREEWRIST_TEST_CAN_INTERFACE=vcan0 cmake ...); otherwise they are
+# not part of the suite at all (nothing is skipped).
+if(NOT "$ENV{FREEWRIST_TEST_CAN_INTERFACE}" STREQUAL "")
+  add_executable(freewrist_hardware_tests hardware/test_socketcan_interface.cpp)
+  target_link_libraries(freewrist_hardware_tests PRIVATE freewrist::freewrist GTest::gtest_main freewrist_warnings)
+  gtest_discover_tests(freewrist_hardware_tests DISCOVERY_MODE PRE_TEST
+    PROPERTIES ENVIRONMENT "FREEWRIST_TEST_CAN_INTERFACE=$ENV{FREEWRIST_TEST_CAN_INTERFACE}")
+endif()
+
 # A downstream real-time process: install the package into a scratch prefix,
 # then configure, build and run tests/downstream against it with find_package.
 if(NOT SKBUILD)

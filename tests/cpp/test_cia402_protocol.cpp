@@ -89,19 +89,6 @@ TEST(Cia402SocketCan, OpeningAMissingInterfaceIsAConfigErrorNamingIt) {
   EXPECT_THROW(SocketCanTransport("lo"), ConfigError);
 }
 
-TEST(Cia402SocketCan, RealInterfaceWhenOneIsGiven) {
-  const char* name = std::getenv("FREEWRIST_TEST_CAN_INTERFACE");  // e.g. vcan0
-  if (name == nullptr) GTEST_SKIP() << "set FREEWRIST_TEST_CAN_INTERFACE=vcan0 to exercise a real socket";
-  SocketCanTransport a(name), b(name);
-  const CanFrame f = make(0x123, {1, 2, 3, 4});
-  ASSERT_EQ(a.send(f), CanStatus::kOk);
-  ASSERT_EQ(b.wait_readable(0.5), CanStatus::kOk);
-  CanFrame got;
-  ASSERT_EQ(b.receive(got), CanStatus::kOk);
-  EXPECT_EQ(got, f);
-  EXPECT_EQ(b.receive(got), CanStatus::kEmpty);
-}
-
 // ---- NMT, SYNC, heartbeat ------------------------------------------------------------------
 
 TEST(Cia402Frames, NmtSyncAndHeartbeat) {
