@@ -28,6 +28,16 @@ include(GNUInstallDirs)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(FreewristDependencies)
 
+# cpptoml (Debian libcpptoml-dev): the header-only TOML parser of the
+# scenario and gains files. A private dependency of the library's sources:
+# no public header includes it, so downstream projects do not need it.
+find_path(FREEWRIST_CPPTOML_INCLUDE_DIR cpptoml.h)
+if(NOT FREEWRIST_CPPTOML_INCLUDE_DIR)
+  message(FATAL_ERROR "cpptoml.h not found: freewrist reads its scenario and gains files with cpptoml. "
+    "Install it (Debian: apt-get install libcpptoml-dev; scripts/setup.sh does) or pass "
+    "-DFREEWRIST_CPPTOML_INCLUDE_DIR=<folder holding cpptoml.h>.")
+endif()
+
 # Sanitizers apply to every target of the tree (set before any target exists:
 # a library built without them beside instrumented tests gives false reports).
 if(FREEWRIST_SANITIZE)
@@ -47,6 +57,7 @@ target_include_directories(freewrist PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(freewrist PUBLIC Eigen3::Eigen freewrist::orocos_kdl)
+target_include_directories(freewrist SYSTEM PRIVATE "${FREEWRIST_CPPTOML_INCLUDE_DIR}")
 target_compile_features(freewrist PUBLIC cxx_std_17)
 
 add_library(freewrist_warnings INTERFACE)

@@ -22,7 +22,8 @@ pybind11_add_module(_core
   rt.cpp
   estimation.cpp
   tissue.cpp
-  cia402.cpp)
+  cia402.cpp
+  config.cpp)
 target_link_libraries(_core PRIVATE freewrist::freewrist freewrist_warnings)
 target_compile_definitions(_core PRIVATE FREEWRIST_VERSION="${PROJECT_VERSION}")
 

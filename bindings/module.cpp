@@ -16,4 +16,5 @@ PYBIND11_MODULE(_core, m) {
   freewrist::bindings::bind_tissue(m);
   freewrist::bindings::bind_rt(m);
   freewrist::bindings::bind_cia402(m);
+  freewrist::bindings::bind_config(m);
 }

@@ -6,6 +6,8 @@ file(GLOB FREEWRIST_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/
 add_executable(freewrist_tests ${FREEWRIST_TEST_SOURCES})
 target_include_directories(freewrist_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(freewrist_tests PRIVATE freewrist::freewrist GTest::gtest_main freewrist_warnings)
+# The scenario and gains file tests read the shipped files from the source tree.
+target_compile_definitions(freewrist_tests PRIVATE FREEWRIST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(freewrist_tests DISCOVERY_MODE PRE_TEST)
 
 # The allocation-counting tests replace the malloc family, so they live in

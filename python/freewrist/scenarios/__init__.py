@@ -2,9 +2,14 @@
 
 >>> import freewrist.scenarios as scenarios
 >>> scenarios.available()
-['foam_phantom', 'free_space', 'rectum', 'trocar', 'vagina']
+['foam_phantom', 'free_space', 'rectum', 'targeting_phantom', 'trocar', 'vagina']
 >>> s = scenarios.load("vagina")          # a built-in name, or a path to a .toml file
 >>> session = freewrist.SimSession(environment=s.environment)
+
+The files are parsed, validated and built into the environment in C++
+(``include/freewrist/sim/scenario_file.hpp``), the code the real-time runner
+``freewrist-rt --scenario`` uses too: this module only finds the files and
+wraps the result.
 
 A scenario's geometry is written in the *patient frame* P, placed relative to
 the robot's nominal pose (DESIGN.md §2, NominalPose): its origin is the
@@ -22,6 +27,7 @@ field and the reason.
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,12 +36,15 @@ import numpy as np
 
 from .. import _core as core
 from .. import tissue as _tissue
-from .schema import ScenarioError, validate
 
 __all__ = ["Scenario", "PatientFrame", "ScenarioError", "available", "build", "load", "read_raw", "data_dir",
-           "nominal_frame"]
+           "nominal_frame", "to_toml"]
 
 _DATA = Path(__file__).resolve().parent / "data"
+
+#: A scenario file is invalid: ``file``, ``field`` and ``reason`` say why (a ValueError,
+#: raised by the C++ loader; ``ScenarioError(file, field, reason)`` also builds one).
+ScenarioError = core.ScenarioError
 
 
 def data_dir() -> Path:
@@ -45,7 +54,7 @@ def data_dir() -> Path:
 
 def available() -> list[str]:
     """Names of the built-in scenarios."""
-    return sorted(p.stem for p in _DATA.glob("*.toml"))
+    return list(core.scenario_names(str(_DATA)))
 
 
 @dataclass(frozen=True)
@@ -74,13 +83,8 @@ def nominal_frame(model: core.ApolloModel | None = None, wrist_to_origin: float 
                   offset=(0.0, 0.0, 0.0)) -> tuple[PatientFrame, np.ndarray, np.ndarray]:
     """(patient frame, nominal W, nominal probe axis) for a robot model."""
     model = core.ApolloModel() if model is None else model
-    kin = core.Kinematics(model)
-    W = np.asarray(kin.wrist_position(core.nominal_active_joints()), dtype=float)
-    axis = np.asarray(core.nominal_probe_axis(), dtype=float)
-    R_OP = _tissue.insertion_rotation(axis).T
-    d = core.WRIST_TO_ORIFICE if wrist_to_origin is None else wrist_to_origin
-    origin = W + d * axis + R_OP @ np.asarray(offset, dtype=float)
-    return PatientFrame(origin=origin, R_OP=R_OP), W, axis
+    origin, R_OP, W, axis = core.scenario_nominal_placement(model, wrist_to_origin, np.asarray(offset, dtype=float))
+    return PatientFrame(origin=np.asarray(origin), R_OP=np.asarray(R_OP)), np.asarray(W), np.asarray(axis)
 
 
 @dataclass
@@ -97,7 +101,8 @@ class Scenario:
     nominal_axis: np.ndarray   # the probe axis there
     probe_length: float
     elements: dict = field(default_factory=dict)  # name -> C++ element
-    data: dict = field(default_factory=dict)      # the validated file, defaults filled in
+    data: dict = field(default_factory=dict)      # the validated file, defaults filled in (None: absent)
+    _workspace: core.TargetingWorkspace | None = field(default=None, repr=False)
 
     @property
     def R_IO(self) -> np.ndarray:
@@ -126,18 +131,10 @@ class Scenario:
         """Where tip targets may be (the [workspace] table; defaults: the paper's 40 deg cone, no tip limit).
 
         The cone's apex is the orifice point (the patient frame's origin), its
-        axis the canal axis y_P; the tip's mobility is centred on the nominal tip.
+        axis the canal axis y_P; the tip's mobility is centred on the nominal
+        tip. Built in C++ (scenario_workspace), as freewrist-rt does.
         """
-        spec = self.data.get("workspace") or {}
-        ws = core.TargetingWorkspace()
-        ws.apex = self.frame.origin
-        ws.axis = self.frame.R_OP[:, 1]
-        ws.half_angle = math.radians(spec.get("cone_half_angle_deg", 20.0))
-        ws.max_depth = spec.get("max_depth_m", 0.20)
-        ws.tip_rest = self.nominal_wrist + self.probe_length * np.asarray(self.nominal_axis)
-        ws.tip_mobility_radius = spec.get("tip_mobility_radius_m", 0.0)
-        ws.validate()
-        return ws
+        return self._workspace
 
     def reload(self) -> "Scenario":
         """A fresh copy (new environment, initial state) of the same file."""
@@ -145,31 +142,16 @@ class Scenario:
 
 
 def _resolve(name_or_path) -> Path:
-    if isinstance(name_or_path, Path) or any(c in str(name_or_path) for c in "/\\") or str(
-            name_or_path).endswith(".toml"):
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise ScenarioError(path, "(file)", "not found")
-        return path
-    name = str(name_or_path)
-    path = _DATA / f"{name}.toml"
-    if not path.is_file():
-        raise ScenarioError(f"{name}.toml", "(file)",
-                            f"no built-in scenario {name!r} (available: {', '.join(available())})")
-    return path
+    return Path(core.resolve_scenario_file(str(name_or_path), [str(_DATA)]))
 
 
-def _principal(angle_deg: float) -> np.ndarray:
-    """Rotation of the patient frame's lateral axes by angle (x towards z) about y."""
-    a = math.radians(angle_deg)
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
-
-
-def _stiffness(value, angle_deg: float) -> np.ndarray:
-    K = np.diag(value) if not isinstance(value[0], list) else np.array(value, dtype=float)
-    R = _principal(angle_deg)
-    return R @ K @ R.T
+def _wrap(loaded: dict, source) -> Scenario:
+    frame = PatientFrame(origin=np.asarray(loaded["frame_origin"]), R_OP=np.asarray(loaded["R_OP"]))
+    return Scenario(name=loaded["name"], description=loaded["description"], model=loaded["model"], source=source,
+                    environment=loaded["environment"], frame=frame,
+                    nominal_wrist=np.asarray(loaded["nominal_wrist"]), nominal_axis=np.asarray(loaded["nominal_axis"]),
+                    probe_length=float(loaded["probe_length"]), elements=dict(loaded["elements"]),
+                    data=loaded["data"], _workspace=loaded["workspace"])
 
 
 def load(name_or_path, model: core.ApolloModel | None = None) -> Scenario:
@@ -180,11 +162,13 @@ def load(name_or_path, model: core.ApolloModel | None = None) -> Scenario:
     (file, field, reason) for an invalid file.
     """
     path = _resolve(name_or_path)
-    return build(read_raw(path), path, model)
+    source = name_or_path if isinstance(name_or_path, Path) else path
+    robot = core.ApolloModel() if model is None else model
+    return _wrap(core.load_scenario_file(str(source), robot), source)
 
 
 def read_raw(name_or_path) -> dict:
-    """The scenario file as parsed TOML (not yet validated): to derive variants from."""
+    """The scenario file as parsed TOML (not yet validated): to derive variants from (then build())."""
     path = _resolve(name_or_path)
     try:
         with open(path, "rb") as f:
@@ -197,78 +181,89 @@ def build(raw: dict, path, model: core.ApolloModel | None = None) -> Scenario:
     """Validate scenario data (as read_raw returns it, possibly modified) and build its environment.
 
     ``path`` names the data in errors (a file, or a label such as "patient 7").
+    The data goes to the C++ loader as TOML text (see :func:`to_toml`).
     """
-    data = validate(raw, path)
     robot = core.ApolloModel() if model is None else model
-    frame_spec = data["frame"] or {"wrist_to_origin_m": None, "offset_m": [0.0, 0.0, 0.0]}
-    frame, W0, axis0 = nominal_frame(robot, frame_spec["wrist_to_origin_m"], frame_spec["offset_m"])
-    L = float(robot.probe_length)
-    meta = data["scenario"]
+    return _wrap(core.load_scenario_text(to_toml(raw), str(path), robot), path)
 
-    common = dict(name=meta["name"], description=meta["description"], model=meta["model"], source=path,
-                  frame=frame, nominal_wrist=W0, nominal_axis=axis0, probe_length=L, data=data)
-    if meta["model"] == "free_space":
-        return Scenario(environment=core.FreeSpaceEnvironment(axis0), **common)
 
-    solver = data["solver"] or {"tolerance_nm": 1e-10, "max_iterations": 50, "max_step_rad": 0.3}
-    friction = data["friction"]
-    try:
-        config = core.TissueEnvironmentConfig(
-            probe_length=L,
-            solver=core.TissueSolverConfig(solver["tolerance_nm"], solver["max_iterations"], solver["max_step_rad"]),
-            friction=core.ShaftFrictionConfig(friction["coulomb_n"], friction["normal_coefficient"],
-                                              friction["stick_stiffness_n_m"]) if friction else
-            core.ShaftFrictionConfig())
-    except core.ConfigError as e:
-        raise ScenarioError(path, "solver/friction", str(e)) from None
-    env = core.TissueEnvironment(config)
-    breathing = data["breathing"]
+# ---------------------------------------------------------------- dict -> TOML
 
-    def motion(gain: float) -> core.AnchorMotion:
-        if breathing is None or gain == 0.0:
-            return core.AnchorMotion()
-        return core.AnchorMotion(frame.vector_to_base(breathing["amplitude_m"]) * gain, breathing["frequency_hz"],
-                                 breathing["phase_rad"])
 
-    def anchor(spec: dict) -> core.AnchorConfig:
-        creep = spec["creep"]
-        creep_config = (core.CreepConfig(creep["time_constant_s"], creep["fraction"], creep["max_drift_m"])
-                        if creep else core.CreepConfig())
-        return core.AnchorConfig(frame.point_to_base(spec["position_m"]), creep_config,
-                                 motion(spec["breathing_gain"]))
+def _key(name) -> str:
+    name = str(name)
+    if name and all(c.isalnum() or c in "_-" for c in name) and name.isascii():
+        return name
+    return _string(name)
 
-    def law(spec: dict, **barrier) -> core.SpringLawConfig:
-        K = frame.R_OP @ _stiffness(spec["stiffness_n_m"], spec["principal_angle_deg"]) @ frame.R_OP.T
-        return core.SpringLawConfig(K, spec["stiffening_length_m"], **barrier)
 
-    elements = {}
-    for kind in ("ring", "point_contact"):
-        for i, spec in enumerate(data[kind]):
-            try:
-                if kind == "ring":
-                    elements[spec["name"]] = env.add_ring(
-                        core.RingConfig(spec["name"], anchor(spec), law(spec), spec["end_fade_m"]))
-                else:
-                    barrier = dict(barrier_radius=spec["barrier_radius_m"],
-                                   barrier_stiffness=spec["barrier_stiffness_n_m"],
-                                   barrier_axis=frame.canal_axis if spec["barrier"] == "lateral" else np.zeros(3))
-                    elements[spec["name"]] = env.add_point_contact(
-                        core.PointContactConfig(spec["name"], anchor(spec), law(spec, **barrier),
-                                                spec["arc_length_m"]))
-            except core.ConfigError as e:
-                raise ScenarioError(path, f"{kind}[{i}]", str(e)) from None
-    probe = data["probe"]
-    if probe is not None and probe["mass_kg"] > 0.0:
-        try:
-            elements["probe_weight"] = env.add_probe_weight(
-                core.ProbeWeightConfig(probe["mass_kg"], probe["com_from_wrist_m"], robot.gravity))
-        except core.ConfigError as e:
-            raise ScenarioError(path, "probe", str(e)) from None
-    trocar = data["trocar"]
-    if trocar is not None:
-        try:
-            env.set_trocar(core.TrocarConfig(frame.point_to_base(trocar["position_m"]),
-                                             motion(trocar["breathing_gain"])))
-        except core.ConfigError as e:
-            raise ScenarioError(path, "trocar", str(e)) from None
-    return Scenario(environment=env, elements=elements, **common)
+def _string(text: str) -> str:
+    out = ['"']
+    for c in text:
+        if c in '"\\':
+            out.append("\\" + c)
+        elif ord(c) < 0x20 or ord(c) == 0x7F:
+            out.append(f"\\u{ord(c):04x}")
+        else:
+            out.append(c)
+    out.append('"')
+    return "".join(out)
+
+
+def _float(x: float) -> str:
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    text = repr(float(x))
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _value(value, as_float: bool = False) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return _float(float(value)) if as_float else str(int(value))
+    if isinstance(value, numbers.Real):
+        return _float(float(value))
+    if isinstance(value, str):
+        return _string(value)
+    if isinstance(value, dict):
+        items = [f"{_key(k)} = {_value(v)}" for k, v in value.items() if v is not None]
+        return "{" + ", ".join(items) + "}"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        items = list(value)
+        # TOML 0.5 (cpptoml) arrays are homogeneous: a list mixing ints and floats is written as floats.
+        mixed = any(isinstance(v, numbers.Real) and not isinstance(v, (numbers.Integral, bool)) for v in items)
+        return "[" + ", ".join(_value(v, as_float=mixed) for v in items) + "]"
+    raise ScenarioError("(data)", "(value)", f"cannot be written as TOML (got {value!r})")
+
+
+def _table_body(table: dict) -> list[str]:
+    return [f"{_key(k)} = {_value(v)}" for k, v in table.items() if v is not None]
+
+
+def to_toml(data: dict) -> str:
+    """Scenario data (a dict as read_raw returns it) as TOML text.
+
+    Top-level tables become [table] sections and lists of tables [[array]]
+    sections; tables nested inside them are written inline. A None value is
+    left out (the same as a missing key).
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError("(data)", "(file)", f"must be a table (got {data!r})")
+    lines, sections = [], []
+    for key, value in data.items():
+        if value is None:
+            continue
+        if isinstance(value, dict):
+            sections.append([f"[{_key(key)}]", *_table_body(value)])
+        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            for element in value:
+                sections.append([f"[[{_key(key)}]]", *_table_body(element)])
+        else:
+            lines.append(f"{_key(key)} = {_value(value)}")
+    for section in sections:
+        lines.append("")
+        lines.extend(section)
+    return "\n".join(lines) + "\n"

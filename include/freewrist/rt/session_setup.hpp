@@ -1,0 +1,30 @@
+// What a session on the robot or the simulator is assembled from, shared by
+// the real-time runner (freewrist-rt) and Python: a scenario's targeting
+// workspace and the estimators of J by name. Configuration time only.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "freewrist/control/targeting.hpp"
+#include "freewrist/estimation/estimator.hpp"
+#include "freewrist/sim/scenario_file.hpp"
+
+namespace freewrist {
+
+/// Where tip targets may be in a scenario: the [workspace] cone (defaults:
+/// the paper's 40 deg cone, 0.2 m deep, no tip limit) with its apex at the
+/// orifice point (the patient frame's origin) and its axis y_P, the tip's
+/// mobility centred on the nominal tip. Throws ConfigError for an invalid one.
+TargetingWorkspace scenario_workspace(const LoadedScenario& scenario);
+
+/// The estimators a session can run, by the names `freewrist replay` uses.
+std::vector<std::string> estimator_names();
+/// A new estimator by name with its default parameters and J0 (insertion
+/// frame); "none" gives nullptr. ConfigError for an unknown name.
+std::unique_ptr<JacobianEstimator> make_estimator(const std::string& name, const Eigen::Matrix3d& I_J0);
+
+}  // namespace freewrist
