@@ -58,6 +58,10 @@ target_include_directories(freewrist PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(freewrist PUBLIC Eigen3::Eigen freewrist::orocos_kdl)
 target_include_directories(freewrist SYSTEM PRIVATE "${FREEWRIST_CPPTOML_INCLUDE_DIR}")
+# The real-time runner (src/rt) starts its loop and writer threads. Build tree
+# only: with glibc >= 2.34 the installed library needs no pthread flag.
+find_package(Threads REQUIRED)
+target_link_libraries(freewrist PRIVATE $<BUILD_INTERFACE:Threads::Threads>)
 target_compile_features(freewrist PUBLIC cxx_std_17)
 
 add_library(freewrist_warnings INTERFACE)
@@ -99,6 +103,9 @@ if(NOT SKBUILD)
 endif()
 
 # ---------------------------------------------------------------- executables, bindings, tests
+if(FREEWRIST_BUILD_TESTS)
+  enable_testing()  # before apps/: freewrist-rt registers tests of its own
+endif()
 if(FREEWRIST_BUILD_RT AND NOT SKBUILD)
   add_subdirectory(apps)
 endif()

@@ -1,1 +1,63 @@
 # Executables that link the library the way a robot's real-time process does.
+#
+# freewrist-rt (docs/rt.md): the supervisor, controller and estimator on a
+# backend at 1 kHz. Linking it is all a real-time process needs:
+#   find_package(freewrist REQUIRED)
+#   target_link_libraries(my_rt_process PRIVATE freewrist::freewrist)
+find_package(Threads REQUIRED)
+add_executable(freewrist-rt freewrist_rt/main.cpp)
+target_link_libraries(freewrist-rt PRIVATE freewrist::freewrist Threads::Threads freewrist_warnings)
+# Built-in scenarios: from the source tree when run from the build tree; an
+# installed freewrist-rt finds them in <prefix>/share/freewrist/scenarios.
+target_compile_definitions(freewrist-rt PRIVATE
+  FREEWRIST_SOURCE_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/python/freewrist/scenarios/data")
+
+install(TARGETS freewrist-rt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY "${PROJECT_SOURCE_DIR}/python/freewrist/scenarios/data/"
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/freewrist/scenarios FILES_MATCHING PATTERN "*.toml")
+install(FILES "${PROJECT_SOURCE_DIR}/config/controller.toml" DESTINATION ${CMAKE_INSTALL_DATADIR}/freewrist)
+
+# The executable's own tests (ctest): short sessions on the simulated
+# backends, the failures it must report clearly. No test asserts a timing:
+# the sessions use gains whose watchdog tolerates these shared machines.
+if(FREEWRIST_BUILD_TESTS)
+  set(_rt_dir "${CMAKE_CURRENT_BINARY_DIR}/rt-tests")
+  file(MAKE_DIRECTORY "${_rt_dir}")
+  file(WRITE "${_rt_dir}/tolerant_gains.toml"
+    "# Test gains: a watchdog that tolerates a stalled shared VM (the timings are reported, never asserted).\n"
+    "[watchdog]\nmax_tick_interval_periods = 200.0\nmax_consecutive_overruns = 100000\n")
+  file(WRITE "${_rt_dir}/bad_gains.toml" "[impedance]\nstiffness_n_m = 300.0\nstifness = 1.0\n")
+  set(_check "${CMAKE_CURRENT_SOURCE_DIR}/freewrist_rt/check_run.cmake")
+  set(_summary "period +p50 .* p99 .* p99.9 .* max .*wake-up latency .*tick compute .*overruns: [0-9]+ deadline misses"
+               ".*log: [0-9]+ records written, [0-9]+ dropped.*[0-9]+ fallback events")
+  function(freewrist_rt_test name expect_exit)
+    cmake_parse_arguments(T "" "" "ARGS;MATCH" ${ARGN})
+    string(REPLACE ";" "|" _args "${T_ARGS}")
+    string(REPLACE ";" "|" _match "${T_MATCH}")
+    add_test(NAME ${name} COMMAND "${CMAKE_COMMAND}" "-DEXE=$<TARGET_FILE:freewrist-rt>" "-DARGS=${_args}"
+      "-DEXPECT_EXIT=${expect_exit}" "-DMATCH=${_match}" "-DWORK_DIR=${_rt_dir}" -P "${_check}")
+    set_tests_properties(${name} PROPERTIES TIMEOUT 60)
+  endfunction()
+  freewrist_rt_test(freewrist_rt_help 0 ARGS --help MATCH "usage: freewrist-rt")
+  freewrist_rt_test(freewrist_rt_sim_demo 0
+    ARGS --duration 2 --scenario vagina --gains "${_rt_dir}/tolerant_gains.toml" --tip-move 0,1,0
+         --log "${_rt_dir}/sim_demo.csv"
+    MATCH "mode FREE" "script: a 1.5 N sideways push at W \\(accepted\\)" "mode LOCKED" "script: open-loop tip move"
+          "${_summary}" "end: mode [A-Z]+, fault none")
+  freewrist_rt_test(freewrist_rt_cia402_sim 0
+    ARGS --backend cia402-sim --duration 1.5 --scenario foam_phantom --gains "${_rt_dir}/tolerant_gains.toml"
+         --log "${_rt_dir}/cia402_sim.csv" --log-rate 1000
+    MATCH "on cia402-sim in foam_phantom" "${_summary}" "end: mode [A-Z]+, fault none")
+  freewrist_rt_test(freewrist_rt_socketcan_fails_clearly 2
+    ARGS --backend cia402:freewrist-no-such-can0 --duration 1
+    MATCH "freewrist-no-such-can0")
+  freewrist_rt_test(freewrist_rt_bad_gains_name_the_field 2
+    ARGS --gains "${_rt_dir}/bad_gains.toml"
+    MATCH "bad_gains.toml: impedance.stifness: unknown key")
+  freewrist_rt_test(freewrist_rt_unknown_scenario 2
+    ARGS --scenario uterus MATCH "no built-in scenario 'uterus' \\(available: foam_phantom")
+  freewrist_rt_test(freewrist_rt_unknown_option 2 ARGS --frobnicate MATCH "unknown option '--frobnicate'")
+  # --require-rt: exit 0 when SCHED_FIFO and mlockall are granted, else exit 4 saying so.
+  freewrist_rt_test(freewrist_rt_require_rt REQUIRE_RT
+    ARGS --require-rt --duration 0.3 --script hold --gains "${_rt_dir}/tolerant_gains.toml" MATCH "real time: ")
+endif()

@@ -23,7 +23,8 @@ pybind11_add_module(_core
   estimation.cpp
   tissue.cpp
   cia402.cpp
-  config.cpp)
+  config.cpp
+  rt_runner.cpp)
 target_link_libraries(_core PRIVATE freewrist::freewrist freewrist_warnings)
 target_compile_definitions(_core PRIVATE FREEWRIST_VERSION="${PROJECT_VERSION}")
 

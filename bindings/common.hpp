@@ -42,6 +42,7 @@ void bind_estimation(py::module_& m);
 void bind_tissue(py::module_& m);
 void bind_cia402(py::module_& m);
 void bind_config(py::module_& m);
+void bind_rt_runner(py::module_& m);
 
 }  // namespace bindings
 }  // namespace freewrist

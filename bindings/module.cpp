@@ -17,4 +17,5 @@ PYBIND11_MODULE(_core, m) {
   freewrist::bindings::bind_rt(m);
   freewrist::bindings::bind_cia402(m);
   freewrist::bindings::bind_config(m);
+  freewrist::bindings::bind_rt_runner(m);
 }

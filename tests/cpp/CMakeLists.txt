@@ -20,6 +20,12 @@ if(NOT FREEWRIST_SANITIZE)
   gtest_discover_tests(freewrist_alloc_tests DISCOVERY_MODE PRE_TEST)
 endif()
 
+# The library's real-time path again, compiled with EIGEN_RUNTIME_NO_MALLOC
+# (nomalloc/); the sanitizer build has its own checks and skips it.
+if(NOT FREEWRIST_SANITIZE)
+  add_subdirectory(nomalloc)
+endif()
+
 # Tests that need real hardware: only when an interface is named at configure
 # time (e.g. FREEWRIST_TEST_CAN_INTERFACE=vcan0 cmake ...); otherwise they are
 # not part of the suite at all (nothing is skipped).

@@ -1,0 +1,107 @@
+// The real-time runner (rt/rt_runner.hpp) from Python: the very loop of
+// freewrist-rt, for tests and for sessions driven from a notebook. The loop
+// runs on its own C++ thread with the GIL released.
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <pybind11/stl.h>
+
+#include "common.hpp"
+#include "freewrist/rt/rt_runner.hpp"
+
+namespace freewrist {
+namespace bindings {
+namespace {
+
+py::dict summary_dict(const LatencySummary& s) {
+  py::dict d;
+  d["count"] = s.count;
+  d["min_ns"] = s.min_ns;
+  d["p50_ns"] = s.p50_ns;
+  d["p99_ns"] = s.p99_ns;
+  d["p999_ns"] = s.p999_ns;
+  d["max_ns"] = s.max_ns;
+  d["mean_ns"] = s.mean_ns;
+  return d;
+}
+
+}  // namespace
+
+void bind_rt_runner(py::module_& m) {
+  py::class_<RtReport>(m, "RtReport", "What a real-time session did (run_rt_session); summary() is freewrist-rt's.")
+      .def_readonly("error", &RtReport::error)
+      .def_readonly("exit_code", &RtReport::exit_code)
+      .def_readonly("plant", &RtReport::plant)
+      .def_readonly("period", &RtReport::period_s)
+      .def_readonly("duration", &RtReport::duration_s)
+      .def_readonly("ticks", &RtReport::ticks)
+      .def_readonly("deadline_misses", &RtReport::deadline_misses)
+      .def_readonly("skipped_deadlines", &RtReport::skipped_deadlines)
+      .def_readonly("supervisor_overruns", &RtReport::supervisor_overruns)
+      .def_property_readonly("period_stats", [](const RtReport& r) { return summary_dict(r.period); })
+      .def_property_readonly("latency_stats", [](const RtReport& r) { return summary_dict(r.latency); })
+      .def_property_readonly("compute_stats", [](const RtReport& r) { return summary_dict(r.compute); })
+      .def_readonly("log_records", &RtReport::log_records)
+      .def_readonly("log_dropped", &RtReport::log_dropped)
+      .def_readonly("events_dropped", &RtReport::events_dropped)
+      .def_readonly("fallback_events", &RtReport::fallback_events)
+      .def_readonly("fallback_time", &RtReport::fallback_time_s)
+      .def_readonly("estimator_updates", &RtReport::estimator_updates)
+      .def_readonly("mode_changes", &RtReport::mode_changes)
+      .def_readonly("final_mode", &RtReport::final_mode)
+      .def_readonly("fault", &RtReport::fault)
+      .def_property_readonly("realtime_granted", [](const RtReport& r) { return r.realtime.summary(); })
+      .def_property_readonly("realtime_warnings", [](const RtReport& r) { return r.realtime.warnings; })
+      .def("summary", &RtReport::summary)
+      .def("__repr__", [](const RtReport& r) { return r.summary(); });
+
+  m.def(
+      "run_rt_session",
+      [](const std::string& backend, std::shared_ptr<WristEnvironment> environment,
+         const ControllerConfig& controller_config, std::shared_ptr<JacobianEstimator> estimator,
+         const py::object& workspace, const std::string& script, double duration, const py::object& tip_move,
+         const std::string& log, double log_rate, bool realtime, bool require_realtime, int priority, int cpu,
+         bool print_events) {
+        std::optional<Eigen::Vector3d> move;
+        if (!tip_move.is_none()) move = as_vector3(tip_move, "tip_move");
+        std::unique_ptr<RtPlant> plant = make_plant(backend, SimBackendConfig{}, std::move(environment));
+        Supervisor supervisor(plant->backend(), ApolloModel{}, controller_config);
+        if (estimator) supervisor.attach_estimator(estimator);
+        if (!workspace.is_none()) supervisor.set_workspace(workspace.cast<TargetingWorkspace>());
+        const SessionScript steps = SessionScript::by_name(script, duration, move);
+        RtRunnerOptions options;
+        options.duration_s = duration;
+        options.realtime.enabled = realtime || require_realtime;
+        options.realtime.priority = priority;
+        options.realtime.cpu = cpu;
+        options.require_realtime = require_realtime;
+        options.log_path = log;
+        if (!(log_rate > 0.0)) throw ConfigError("run_rt_session.log_rate: must be > 0");
+        options.log_decimation =
+            std::max(1, static_cast<int>(std::lround(1.0 / (log_rate * controller_config.period_s))));
+        options.log_comment = "freewrist.run_rt_session, backend " + backend + ", script " + script;
+        options.console = print_events ? stdout : nullptr;
+        py::gil_scoped_release release;
+        return run_session(*plant, supervisor, steps, options);
+      },
+      py::arg("backend") = "sim", py::arg("environment") = nullptr,
+      py::arg("controller_config") = ControllerConfig(), py::arg("estimator") = nullptr,
+      py::arg("workspace") = py::none(), py::arg("script") = "demo", py::arg("duration") = 10.0,
+      py::arg("tip_move") = py::none(), py::arg("log") = "", py::arg("log_rate") = 100.0,
+      py::arg("realtime") = false, py::arg("require_realtime") = false, py::arg("priority") = 80,
+      py::arg("cpu") = -1, py::arg("print_events") = false, R"doc(
+One session of the real-time runner (what freewrist-rt runs), blocking for
+`duration` seconds of wall time: the supervisor, its controller and the
+estimator on `backend` ("sim", "cia402-sim", "cia402:<iface>") woken at
+absolute 1 kHz deadlines, the script ("demo": FREE with a push, LOCKED with
+a push, then an optional open-loop tip move by `tip_move` (m, base frame);
+"hold"), the log (CSV that freewrist.replay reads) written on this thread.
+realtime=True asks for SCHED_FIFO (priority, cpu) and mlockall for the loop
+(left as they were afterwards); by default it runs without. Returns an RtReport.)doc");
+}
+
+}  // namespace bindings
+}  // namespace freewrist

@@ -1,0 +1,113 @@
+// What leaves the real-time loop, and the thread that writes it.
+//
+// The loop pushes RtLogRecord (every log_decimation ticks) and RtEvent (mode
+// changes, faults, the estimator's fallback, script steps) into two SpscRings
+// (rt/spsc_ring.hpp); a full ring drops the record and counts it, the loop
+// never waits. LogWriter, on a thread that is not real-time, pops them, writes
+// the records as CSV and prints the events.
+//
+// The CSV is what `freewrist replay LOG.csv` reads (python/freewrist/replay.py):
+// comment lines start with '#', the header names the columns, and replay takes
+// t, W_x..W_z, T_x..T_z (base frame, metres) and ignores the others:
+//   t          the tick's scheduled time, s since the session started
+//              (k * period: regular, so a 100 Hz log needs no resampling)
+//   t_wake     when the loop actually woke for it, s
+//   latency_us t_wake - t (wake-up latency); compute_us the tick's own duration
+//   mode, fault, status, move   names (LOCKED, watchdog, ok, ARRIVED, ...)
+//   fallback   1 while targeting uses the fixed J (stale estimator)
+//   W_*, T_*, Wd_* (W's set-point), q1..q6 (rad), tau1..tau3 (N m, commanded),
+//   J_xx..J_zz the J targeting uses (insertion frame, row-major).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "freewrist/control/supervisor.hpp"
+#include "freewrist/rt/spsc_ring.hpp"
+
+namespace freewrist {
+
+struct RtLogRecord {
+  double t_s = 0.0;
+  double t_wake_s = 0.0;
+  double latency_us = 0.0;
+  double compute_us = 0.0;
+  Mode mode = Mode::kDisabled;
+  FaultCause fault = FaultCause::kNone;
+  TickStatus status = TickStatus::kDisabled;
+  MoveOutcome move = MoveOutcome::kNone;
+  bool fallback = false;
+  Eigen::Vector3d O_W = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_T = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_W_setpoint = Eigen::Vector3d::Zero();
+  Eigen::Vector3d q_active = Eigen::Vector3d::Zero();
+  Eigen::Vector3d q_passive = Eigen::Vector3d::Zero();
+  Eigen::Vector3d tau_command = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d I_J = Eigen::Matrix3d::Identity();
+
+  /// Fills the fields from a tick (no allocation).
+  void set(double t, double t_wake, double latency_us, double compute_us, const TickRecord& tick) noexcept;
+};
+
+enum class RtEventKind : int {
+  kModeChanged = 0,    // code: Mode
+  kFault = 1,          // code: FaultCause
+  kFallbackStarted = 2,  // the estimator went stale: targeting uses the fixed J
+  kFallbackEnded = 3,    // the estimator keeps up again
+  kScriptStep = 4,       // text: what the script did; code: the CommandStatus of it
+  kMoveEnded = 5,        // code: MoveOutcome; value: tip error (m)
+  kDeadlineMiss = 6,     // value: how late the tick ended (ns past the next deadline)
+};
+
+struct RtEvent {
+  double t_s = 0.0;
+  RtEventKind kind = RtEventKind::kModeChanged;
+  int code = 0;
+  double value = 0.0;
+  const char* text = "";  // static, or owned by the script for the whole session
+};
+
+/// The CSV header line (no newline).
+const char* rt_log_header() noexcept;
+/// One CSV row (no newline) into buffer; returns its length (truncated to size - 1).
+int format_rt_log_row(const RtLogRecord& record, char* buffer, int size) noexcept;
+/// One event as a line of text for the console ("[   1.000 s] mode FREE").
+std::string format_rt_event(const RtEvent& event);
+
+/// Pops records and events on its own (non-real-time) thread: records to a CSV
+/// file (none when the path is empty), events to a FILE* (stdout by default).
+class LogWriter {
+ public:
+  /// Opens the log (ConfigError naming the path when it cannot) and writes the
+  /// comment lines and the header. The rings must outlive the writer.
+  LogWriter(SpscRing<RtLogRecord>& records, SpscRing<RtEvent>& events, const std::string& path,
+            const std::string& comment, std::FILE* console = stdout);
+  ~LogWriter();
+  LogWriter(const LogWriter&) = delete;
+  LogWriter& operator=(const LogWriter&) = delete;
+
+  /// Writes what is waiting; returns the number of records and events handled.
+  std::size_t drain();
+  /// drain() in a loop, sleeping idle_ms when both rings are empty, until
+  /// stop is true, then a last drain(). For a std::thread.
+  void run(const std::atomic<bool>& stop, int idle_ms = 2);
+
+  std::uint64_t records_written() const noexcept { return records_written_; }
+  std::uint64_t events_written() const noexcept { return events_written_; }
+  const std::string& path() const noexcept { return path_; }
+
+ private:
+  SpscRing<RtLogRecord>& records_;
+  SpscRing<RtEvent>& events_;
+  std::string path_;
+  std::FILE* file_ = nullptr;
+  std::FILE* console_;
+  std::uint64_t records_written_ = 0;
+  std::uint64_t events_written_ = 0;
+};
+
+}  // namespace freewrist

@@ -1,0 +1,175 @@
+// The real-time runner behind freewrist-rt (apps/freewrist_rt, docs/rt.md):
+// the supervisor (controller + estimator) on a backend at the loop's period,
+// woken at absolute deadlines (clock_nanosleep TIMER_ABSTIME on
+// CLOCK_MONOTONIC), with SCHED_FIFO, mlockall and CPU pinning when granted.
+//
+// One session:
+//   - run_session() starts the loop on its own thread (the real-time one) and
+//     writes the log on the calling thread (not real-time): records and events
+//     leave the loop through lock-free SPSC rings, a full ring drops and counts;
+//   - the loop enables the supervisor, then each period: sleep until the
+//     deadline, the script's steps that are due (modes, a simulated push, a
+//     tip move), supervisor.tick(real time since the start) - the supervisor's
+//     watchdog sees the real lateness - the plant's end of period, the events
+//     (mode changes, faults, the estimator's fallback to the fixed J and back,
+//     a move's end), a log record every log_decimation ticks;
+//   - a tick that ends after the next deadline is a deadline miss: the loop
+//     skips the deadlines already past (never a burst of catch-up ticks), and
+//     the supervisor sees the longer interval (its overrun count, its FAULT
+//     after max_tick_interval_periods);
+//   - at the end (duration, or *stop set by a signal handler) the supervisor
+//     is disabled (brakes on) and the report holds the period jitter, the
+//     wake-up latency and the tick's compute time (p50, p99, p99.9, max),
+//     the overruns, the dropped records and the fallback events.
+// Nothing in the loop allocates, locks or throws (the histograms and rings
+// are allocated before it starts; the script's commands run between ticks).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "freewrist/control/supervisor.hpp"
+#include "freewrist/hal/cia402/cia402_config.hpp"
+#include "freewrist/rt/latency_histogram.hpp"
+#include "freewrist/rt/realtime.hpp"
+#include "freewrist/sim/sim_backend.hpp"
+
+namespace freewrist {
+
+/// What the loop drives: a backend, its end-of-period hook and (in
+/// simulation) the hand that can push at W.
+class RtPlant {
+ public:
+  virtual ~RtPlant() = default;
+  /// "sim", "cia402-sim", "cia402:can0".
+  virtual std::string name() const = 0;
+  virtual JointBackend& backend() noexcept = 0;
+  /// After each tick (the simulated CiA 402 rig closes its SYNC period).
+  virtual void after_tick() noexcept {}
+  /// A force on the robot at W (base frame, N); false when the plant is a
+  /// real robot (the clinician's hand does that).
+  virtual bool set_external_force(const Eigen::Vector3d& /*O_force_n*/) noexcept { return false; }
+  /// The simulated arm (ground truth), nullptr on a real robot.
+  virtual SimBackend* simulation() noexcept { return nullptr; }
+};
+
+/// The plant of a backend spec:
+///   "sim"               SimBackend (plant, environment: nullptr = free space);
+///   "cia402-sim"        Cia402Backend over an in-process CAN bus to the
+///                       simulated drives and encoders around the same physics;
+///   "cia402:<iface>"    Cia402Backend over SocketCAN on <iface> (a real robot).
+/// ConfigError for an unknown spec, a bad configuration, or a CAN interface
+/// that cannot be opened (the message says why).
+std::unique_ptr<RtPlant> make_plant(const std::string& backend, const SimBackendConfig& plant,
+                                    std::shared_ptr<WristEnvironment> environment,
+                                    const Cia402Config& cia402 = Cia402Config::apollo());
+
+// ---------------------------------------------------------------- the script
+
+enum class ScriptAction : int {
+  kMode = 0,     // request_mode(mode)
+  kForce = 1,    // the simulated hand's force at W (base frame, N)
+  kTipMove = 2,  // start_tip_move to T + vector (base frame, m), open loop (Eq. 4)
+};
+
+struct ScriptStep {
+  double t_s = 0.0;
+  ScriptAction action = ScriptAction::kMode;
+  Mode mode = Mode::kLocked;
+  Eigen::Vector3d vector = Eigen::Vector3d::Zero();
+  std::string label;
+};
+
+/// Timed commands run between ticks (the supervisor is enabled, LOCKED, at 0).
+class SessionScript {
+ public:
+  /// Over a session of duration_s: FREE with a 1.5 N sideways push at 10 %
+  /// (the push ends at 30 %), LOCKED with a 5 N push down at 40 % (ends at
+  /// 60 %), and at 70 % an open-loop tip move by tip_move_m when given.
+  static SessionScript demo(double duration_s, const std::optional<Eigen::Vector3d>& tip_move_m = std::nullopt);
+  /// LOCKED where it is enabled, for the whole session.
+  static SessionScript hold();
+  /// "demo" or "hold" (ConfigError otherwise).
+  static SessionScript by_name(const std::string& name, double duration_s,
+                               const std::optional<Eigen::Vector3d>& tip_move_m = std::nullopt);
+
+  void add(ScriptStep step);  // kept sorted by time
+  const std::vector<ScriptStep>& steps() const noexcept { return steps_; }
+
+ private:
+  std::vector<ScriptStep> steps_;
+};
+
+// ---------------------------------------------------------------- the session
+
+struct RtRunnerOptions {
+  double duration_s = 10.0;
+  RealtimeRequest realtime;
+  /// Refuse to run (exit_code 4) unless everything realtime asked for was granted.
+  bool require_realtime = false;
+  /// The CSV log (freewrist replay reads it); empty: no log.
+  std::string log_path;
+  /// One record every this many ticks (10: 100 Hz, the estimator's rate).
+  int log_decimation = 10;
+  std::size_t log_ring_capacity = 4096;  // records (a power of two)
+  std::size_t event_ring_capacity = 256;
+  /// Comment lines at the top of the log (run settings).
+  std::string log_comment;
+  /// Where events are printed while the session runs (nullptr: nowhere).
+  std::FILE* console = stdout;
+  /// Set by a signal handler to end the session early (checked every tick).
+  const std::atomic<bool>* stop = nullptr;
+  /// Arrival tolerance and timeout of the script's tip move.
+  double tip_tolerance_m = 0.1e-3;
+  double tip_timeout_s = 10.0;
+};
+
+struct RtReport {
+  /// Empty when the session ran; else why it did not (real time required and
+  /// not granted, enable refused, the log could not be opened).
+  std::string error;
+  int exit_code = 0;  // 0 ran without FAULT, 3 ended in FAULT, 4 real time refused, 5 enable refused, 6 log
+  RealtimeGrant realtime;
+  RealtimeRequest requested;
+  std::string plant;
+  double period_s = 0.0;
+  double duration_s = 0.0;  // wall time of the loop
+  std::uint64_t ticks = 0;
+  /// Ticks that ended after the next deadline, and the deadlines skipped for them.
+  std::uint64_t deadline_misses = 0;
+  std::uint64_t skipped_deadlines = 0;
+  /// The supervisor's own count: ticks later than (1 + overrun_tolerance) periods.
+  std::uint64_t supervisor_overruns = 0;
+  LatencySummary period;   // interval between successive wake-ups
+  LatencySummary latency;  // wake-up - deadline
+  LatencySummary compute;  // script + tick + plant, per tick
+  std::uint64_t log_records = 0;   // written to the log
+  std::uint64_t log_dropped = 0;   // lost to a full ring
+  std::uint64_t events_dropped = 0;
+  std::uint64_t fallback_events = 0;  // times the estimator went stale (targeting fell back to the fixed J)
+  double fallback_time_s = 0.0;
+  std::uint64_t estimator_updates = 0;
+  std::uint64_t mode_changes = 0;
+  Mode final_mode = Mode::kDisabled;
+  FaultCause fault = FaultCause::kNone;
+  double fault_time_s = 0.0;
+
+  /// The exit summary freewrist-rt prints.
+  std::string summary() const;
+};
+
+/// Runs one session (see the top of this file). The supervisor must drive
+/// plant.backend() and be DISABLED; its estimator, insertion frame and
+/// workspace are the caller's. Blocks for the session. Throws ConfigError
+/// for bad options (before anything runs).
+RtReport run_session(RtPlant& plant, Supervisor& supervisor, const SessionScript& script,
+                     const RtRunnerOptions& options);
+
+}  // namespace freewrist

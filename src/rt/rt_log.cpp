@@ -1,0 +1,137 @@
+#include "freewrist/rt/rt_log.hpp"
+
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+#include <sstream>
+
+namespace freewrist {
+
+void RtLogRecord::set(double t, double t_wake, double latency, double compute, const TickRecord& tick) noexcept {
+  t_s = t;
+  t_wake_s = t_wake;
+  latency_us = latency;
+  compute_us = compute;
+  mode = tick.mode;
+  fault = tick.fault;
+  status = tick.status;
+  move = tick.move;
+  fallback = tick.estimator_fallback;
+  O_W = tick.O_W;
+  O_T = tick.O_T;
+  O_W_setpoint = tick.O_W_setpoint;
+  q_active = tick.q_active;
+  q_passive = tick.q_passive;
+  tau_command = tick.tau_command;
+  I_J = tick.I_J;
+}
+
+const char* rt_log_header() noexcept {
+  return "t,t_wake,latency_us,compute_us,mode,fault,status,move,fallback,"
+         "W_x,W_y,W_z,T_x,T_y,T_z,Wd_x,Wd_y,Wd_z,q1,q2,q3,q4,q5,q6,tau1,tau2,tau3,"
+         "J_xx,J_xy,J_xz,J_yx,J_yy,J_yz,J_zx,J_zy,J_zz";
+}
+
+int format_rt_log_row(const RtLogRecord& r, char* buffer, int size) noexcept {
+  if (size <= 0) return 0;
+  const Eigen::Matrix3d& J = r.I_J;
+  const int n = std::snprintf(
+      buffer, static_cast<std::size_t>(size),
+      "%.6f,%.6f,%.1f,%.2f,%s,%s,%s,%s,%d,"
+      "%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,"
+      "%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,"
+      "%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g",
+      r.t_s, r.t_wake_s, r.latency_us, r.compute_us, to_string(r.mode), to_string(r.fault), to_string(r.status),
+      to_string(r.move), r.fallback ? 1 : 0, r.O_W.x(), r.O_W.y(), r.O_W.z(), r.O_T.x(), r.O_T.y(), r.O_T.z(),
+      r.O_W_setpoint.x(), r.O_W_setpoint.y(), r.O_W_setpoint.z(), r.q_active(0), r.q_active(1), r.q_active(2),
+      r.q_passive(0), r.q_passive(1), r.q_passive(2), r.tau_command(0), r.tau_command(1), r.tau_command(2), J(0, 0),
+      J(0, 1), J(0, 2), J(1, 0), J(1, 1), J(1, 2), J(2, 0), J(2, 1), J(2, 2));
+  return n < 0 ? 0 : (n >= size ? size - 1 : n);
+}
+
+std::string format_rt_event(const RtEvent& e) {
+  char head[32];
+  std::snprintf(head, sizeof head, "[%8.3f s] ", e.t_s);
+  std::ostringstream os;
+  os << head;
+  switch (e.kind) {
+    case RtEventKind::kModeChanged:
+      os << "mode " << to_string(static_cast<Mode>(e.code));
+      break;
+    case RtEventKind::kFault:
+      os << "FAULT latched: " << to_string(static_cast<FaultCause>(e.code));
+      break;
+    case RtEventKind::kFallbackStarted:
+      os << "estimator stale: targeting falls back to the fixed J (targeting.fallback_J)";
+      break;
+    case RtEventKind::kFallbackEnded:
+      os << "estimator keeps up again: targeting uses its J";
+      break;
+    case RtEventKind::kScriptStep:
+      os << "script: " << e.text << " (" << to_string(static_cast<CommandStatus>(e.code)) << ")";
+      break;
+    case RtEventKind::kMoveEnded: {
+      char error[48];
+      std::snprintf(error, sizeof error, "%.3f mm", e.value * 1e3);
+      os << "tip move ended: " << to_string(static_cast<MoveOutcome>(e.code)) << ", tip error " << error;
+      break;
+    }
+    case RtEventKind::kDeadlineMiss: {
+      char late[48];
+      std::snprintf(late, sizeof late, "%.3f ms", e.value * 1e-6);
+      os << "deadline missed: the tick ended " << late << " after the next deadline";
+      break;
+    }
+  }
+  return os.str();
+}
+
+LogWriter::LogWriter(SpscRing<RtLogRecord>& records, SpscRing<RtEvent>& events, const std::string& path,
+                     const std::string& comment, std::FILE* console)
+    : records_(records), events_(events), path_(path), console_(console) {
+  if (path_.empty()) return;
+  file_ = std::fopen(path_.c_str(), "w");
+  if (!file_) throw ConfigError("log: cannot open '" + path_ + "' for writing: " + std::strerror(errno));
+  std::istringstream lines(comment);
+  std::string line;
+  while (std::getline(lines, line)) std::fprintf(file_, "# %s\n", line.c_str());
+  std::fprintf(file_, "%s\n", rt_log_header());
+}
+
+LogWriter::~LogWriter() {
+  if (file_) std::fclose(file_);
+}
+
+std::size_t LogWriter::drain() {
+  std::size_t handled = 0;
+  RtEvent event;
+  while (events_.try_pop(event)) {
+    if (console_) std::fprintf(console_, "%s\n", format_rt_event(event).c_str());
+    ++events_written_;
+    ++handled;
+  }
+  if (console_ && handled) std::fflush(console_);
+  RtLogRecord record;
+  char row[1024];
+  while (records_.try_pop(record)) {
+    if (file_) {
+      const int n = format_rt_log_row(record, row, sizeof row);
+      std::fwrite(row, 1, static_cast<std::size_t>(n), file_);
+      std::fputc('\n', file_);
+      ++records_written_;
+    }
+    ++handled;
+  }
+  return handled;
+}
+
+void LogWriter::run(const std::atomic<bool>& stop, int idle_ms) {
+  const timespec idle{0, static_cast<long>(idle_ms) * 1000000L};
+  while (!stop.load(std::memory_order_acquire)) {
+    if (drain() == 0) nanosleep(&idle, nullptr);
+  }
+  drain();
+  if (file_) std::fflush(file_);
+}
+
+}  // namespace freewrist
