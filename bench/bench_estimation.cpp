@@ -1,6 +1,6 @@
 // ns per update of every estimator of J, and samples per second of the batch
 // reconstruction. Targets (a later issue): Broyden update <= 100 ns, batch
-// reconstruction >= 10 M samples/s.
+// reconstruction >= 10 M samples/s (bench/report.py prints them with the others).
 //
 //   bench_estimation                       # everything
 //   bench_estimation --benchmark_filter=Update
@@ -155,6 +155,7 @@ void run_reconstruction(benchmark::State& state, E& estimator) {
   const Log& log = log_of(state.range(0));
   Reconstruction out;
   out.resize(state.range(0));
+  reconstruct_into(estimator, log.W, log.T, out);  // first touch of the result outside the timing (steady state)
   for (auto _ : state) {
     reconstruct_into(estimator, log.W, log.T, out);
     benchmark::DoNotOptimize(out.T_rec.data());

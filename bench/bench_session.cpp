@@ -8,6 +8,7 @@
 
 #include "freewrist/estimation/broyden_estimator.hpp"
 #include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/scenario_file.hpp"
 #include "freewrist/sim/tissue.hpp"
 
 namespace {
@@ -56,6 +57,14 @@ BENCHMARK(BM_SessionFreeSpaceNoEstimator)->Unit(benchmark::kMillisecond);
 
 void BM_SessionTissueWithEstimator(benchmark::State& state) { run_session(state, two_rings(), true, true); }
 BENCHMARK(BM_SessionTissueWithEstimator)->Unit(benchmark::kMillisecond);
+
+// The vagina scenario file (two anisotropic wall rings with creep, the cervix
+// with its barrier, the probe's weight, shaft friction, breathing).
+void BM_SessionVaginaScenarioWithEstimator(benchmark::State& state) {
+  run_session(state, load_scenario_file(resolve_scenario_file("vagina", {FREEWRIST_SCENARIO_DIR})).environment, true,
+              true);
+}
+BENCHMARK(BM_SessionVaginaScenarioWithEstimator)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -3,8 +3,7 @@
 //           from the previous tick's axis: what SimBackend pays every step
 //           (advance + Newton on the sphere + commit + friction);
 //   cold  - equilibrium() from an axis 20 deg away from the answer.
-// The scenarios mirror python/freewrist/scenarios/data/*.toml at the nominal
-// pose (the C++ side has no TOML reader); keep them in step.
+// The scenarios are the built-in files (python/freewrist/scenarios/data/*.toml).
 // Counters: iters = mean Newton iterations per solve.
 //
 //   cmake --build <build> --target bench_tissue && <build>/bench/bench_tissue
@@ -15,6 +14,7 @@
 #include <memory>
 
 #include "freewrist/kinematics/kinematics.hpp"
+#include "freewrist/sim/scenario_file.hpp"
 #include "freewrist/sim/tissue.hpp"
 
 namespace freewrist {
@@ -34,16 +34,7 @@ struct Frame {
     R_OP.col(0) = axis0.cross(Eigen::Vector3d::UnitZ());
     origin = W0 + NominalPose::kWristToOrificeM * axis0;
   }
-  Eigen::Vector3d point(double x, double y, double z) const { return origin + R_OP * Eigen::Vector3d(x, y, z); }
   Eigen::Vector3d vector(double x, double y, double z) const { return R_OP * Eigen::Vector3d(x, y, z); }
-  // diag(kx, ky, kz) in P, principal axes turned by angle (x towards z).
-  Eigen::Matrix3d stiffness(double kx, double ky, double kz, double angle_deg = 0.0) const {
-    const double a = angle_deg * kPi / 180.0;
-    Eigen::Matrix3d R;
-    R << std::cos(a), 0.0, -std::sin(a), 0.0, 1.0, 0.0, std::sin(a), 0.0, std::cos(a);
-    const Eigen::Matrix3d K_P = R * Eigen::Vector3d(kx, ky, kz).asDiagonal() * R.transpose();
-    return R_OP * K_P * R_OP.transpose();
-  }
 };
 
 const Frame& frame() {
@@ -51,104 +42,16 @@ const Frame& frame() {
   return f;
 }
 
-RingConfig ring(const char* name, const Eigen::Vector3d& A, const Eigen::Matrix3d& K, double tau, double fraction,
-                double drift, const Eigen::Vector3d& breathing) {
-  RingConfig c;
-  c.name = name;
-  c.anchor.rest_point_m = A;
-  c.law.stiffness_n_m = K;
-  c.anchor.creep.time_constant_s = tau;
-  c.anchor.creep.fraction = fraction;
-  if (drift > 0.0) c.anchor.creep.max_drift_m = drift;
-  c.anchor.motion.amplitude_m = breathing;
-  c.anchor.motion.frequency_hz = breathing.isZero() ? 0.0 : 0.25;
-  return c;
+// The environments of the built-in scenario files, read by the same C++
+// loader as Python and freewrist-rt (sim/scenario_file.hpp).
+std::shared_ptr<WristEnvironment> scenario(const char* name) {
+  return load_scenario_file(resolve_scenario_file(name, {FREEWRIST_SCENARIO_DIR})).environment;
 }
-
-void add_weight(TissueEnvironment& env) {
-  ProbeWeightConfig w;
-  w.mass_kg = 0.25;
-  w.com_distance_m = 0.08;
-  env.add_probe_weight(w);
-}
-
-std::shared_ptr<WristEnvironment> free_space() { return std::make_shared<FreeSpaceEnvironment>(frame().axis0); }
-
-std::shared_ptr<WristEnvironment> trocar() {
-  TissueEnvironmentConfig config;
-  config.friction.coulomb_n = 1.0;
-  auto env = std::make_shared<TissueEnvironment>(config);
-  TrocarConfig t;
-  t.fulcrum_m = frame().origin;
-  env->set_trocar(t);
-  return env;
-}
-
-std::shared_ptr<WristEnvironment> foam_phantom() {
-  const Frame& f = frame();
-  TissueEnvironmentConfig config;
-  config.friction.coulomb_n = 0.5;
-  config.friction.normal_coefficient = 0.1;
-  auto env = std::make_shared<TissueEnvironment>(config);
-  for (const double y : {-0.02, 0.02}) {
-    RingConfig c = ring("face", f.point(0, y, 0), f.stiffness(400, 0, 400), 15.0, 0.25, 0.01, Eigen::Vector3d::Zero());
-    c.law.stiffening_length_m = 0.01;
-    env->add_ring(c);
-  }
-  add_weight(*env);
-  return env;
-}
-
-std::shared_ptr<WristEnvironment> vagina() {
-  const Frame& f = frame();
-  TissueEnvironmentConfig config;
-  config.friction.coulomb_n = 0.3;
-  config.friction.normal_coefficient = 0.05;
-  auto env = std::make_shared<TissueEnvironment>(config);
-  const Eigen::Vector3d breathing = f.vector(0.0, 0.001, 0.0015);
-  env->add_ring(ring("introitus", f.point(0, 0, 0), f.stiffness(900, 0, 300, 20), 30.0, 0.6, 0.02, 0.2 * breathing));
-  env->add_ring(ring("mid_canal", f.point(0, 0.025, 0), f.stiffness(500, 0, 200, -15), 30.0, 0.6, 0.02,
-                     0.5 * breathing));
-  PointContactConfig cervix;
-  cervix.name = "cervix";
-  cervix.anchor.rest_point_m = f.point(0, 0.05, 0);
-  cervix.law.stiffness_n_m = 300.0 * Eigen::Matrix3d::Identity();
-  cervix.law.barrier_radius_m = 0.01;
-  cervix.law.barrier_stiffness_n_m = 2e4;
-  cervix.law.barrier_axis = f.axis0;
-  cervix.anchor.creep.time_constant_s = 60.0;
-  cervix.anchor.creep.fraction = 0.3;
-  cervix.anchor.creep.max_drift_m = 0.01;
-  cervix.anchor.motion.amplitude_m = breathing;
-  cervix.anchor.motion.frequency_hz = 0.25;
-  env->add_point_contact(cervix);
-  add_weight(*env);
-  return env;
-}
-
-std::shared_ptr<WristEnvironment> rectum() {
-  const Frame& f = frame();
-  TissueEnvironmentConfig config;
-  config.friction.coulomb_n = 0.5;
-  config.friction.normal_coefficient = 0.05;
-  auto env = std::make_shared<TissueEnvironment>(config);
-  const Eigen::Vector3d breathing = f.vector(0.0, 0.0005, 0.001);
-  env->add_ring(ring("anal_sphincter", f.point(0, 0, 0), f.stiffness(1500, 0, 1200), 20.0, 0.7, 0.02,
-                     0.2 * breathing));
-  env->add_ring(ring("anorectal_junction", f.point(0, 0.03, 0), f.stiffness(500, 0, 800, -8), 20.0, 0.5, 0.02,
-                     0.5 * breathing));
-  PointContactConfig prostate;
-  prostate.name = "prostate";
-  prostate.anchor.rest_point_m = f.point(0, 0.05, 0);
-  prostate.law.stiffness_n_m = f.stiffness(100, 50, 250);
-  prostate.law.barrier_radius_m = 0.02;
-  prostate.law.barrier_stiffness_n_m = 1e4;
-  prostate.anchor.motion.amplitude_m = breathing;
-  prostate.anchor.motion.frequency_hz = 0.25;
-  env->add_point_contact(prostate);
-  add_weight(*env);
-  return env;
-}
+std::shared_ptr<WristEnvironment> free_space() { return scenario("free_space"); }
+std::shared_ptr<WristEnvironment> trocar() { return scenario("trocar"); }
+std::shared_ptr<WristEnvironment> foam_phantom() { return scenario("foam_phantom"); }
+std::shared_ptr<WristEnvironment> vagina() { return scenario("vagina"); }
+std::shared_ptr<WristEnvironment> rectum() { return scenario("rectum"); }
 
 // W at 1 kHz: a gynecological-sweep-like motion, 2 cm lateral, 1 cm vertical,
 // 5 mm axial (peak speed ~ 5 cm/s).

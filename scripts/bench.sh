@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
-# Runs every benchmark (C++ Google Benchmark executables and the Python ones)
-# and prints their tables. Figures are for trends: these machines are shared.
+# Runs every benchmark and prints ONE table (bench/report.py): the C++ Google
+# Benchmark executables and the Python side (bindings, batch calls, the NumPy
+# and Pinocchio references), every ratio measured in the same run, with the
+# targets of issue 6 and whether each is met. Figures are for trends: these
+# machines are shared. Extra arguments go to bench/report.py (e.g. --quick,
+# --json FILE, --markdown FILE).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/setup.sh"
 
@@ -9,12 +13,15 @@ ensure_venv
 ensure_python_package
 ensure_cpp_build
 
-for exe in "$CMAKE_BUILD"/bench/bench_*; do
-  [ -x "$exe" ] || continue
-  say "C++: $(basename "$exe")"
-  "$exe" --benchmark_min_time=0.2
-done
-for script in "$FREEWRIST_ROOT"/bench/bench_*.py; do
-  say "Python: $(basename "$script")"
-  "$VENV/bin/python" "$script"
-done
+# Pinocchio in C++ (bench_pinocchio): the header-only library of the `pin`
+# wheel (requirements-dev.txt), a comparator only, never linked by the library.
+if prefix=$("$VENV/bin/python" -c 'import pinocchio; p = pinocchio.__file__; print(p[:p.index("cmeel.prefix") + len("cmeel.prefix")])' 2>/dev/null); then
+  say "C++ build: bench_pinocchio against $prefix"
+  cmake -S "$FREEWRIST_ROOT" -B "$CMAKE_BUILD" -DFREEWRIST_PINOCCHIO_PREFIX="$prefix" >/dev/null
+  cmake --build "$CMAKE_BUILD" --target bench_pinocchio -j "$(nproc)"
+else
+  say "Pinocchio (pip install pin) is not in $VENV: its columns will read n/a"
+fi
+
+say "benchmarks: bench/report.py"
+"$VENV/bin/python" "$FREEWRIST_ROOT/bench/report.py" --build "$CMAKE_BUILD" "$@"
