@@ -42,7 +42,7 @@ if(FREEWRIST_BUILD_TESTS)
   freewrist_rt_test(freewrist_rt_sim_demo 0
     ARGS --duration 2 --scenario vagina --gains "${_rt_dir}/tolerant_gains.toml" --tip-move 0,1,0
          --log "${_rt_dir}/sim_demo.csv"
-    MATCH "mode FREE" "script: a 1.5 N sideways push at W \\(accepted\\)" "mode LOCKED" "script: open-loop tip move"
+    MATCH "mode FREE" "script: FREE: the hand moves the probe 10 mm sideways and back \\(accepted\\)" "mode LOCKED" "script: open-loop tip move"
           "${_summary}" "end: mode [A-Z]+, fault none")
   freewrist_rt_test(freewrist_rt_cia402_sim 0
     ARGS --backend cia402-sim --duration 1.5 --scenario foam_phantom --gains "${_rt_dir}/tolerant_gains.toml"

@@ -67,11 +67,14 @@ void bind_rt_runner(py::module_& m) {
          bool print_events) {
         std::optional<Eigen::Vector3d> move;
         if (!tip_move.is_none()) move = as_vector3(tip_move, "tip_move");
+        const SessionScript steps = SessionScript::by_name(script, duration, move);
+        if (backend == "sim" || backend == "cia402-sim")  // the script's simulated hand grips the probe
+          environment = steps.with_hand(std::move(environment),
+                                        Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad()));
         std::unique_ptr<RtPlant> plant = make_plant(backend, SimBackendConfig{}, std::move(environment));
         Supervisor supervisor(plant->backend(), ApolloModel{}, controller_config);
         if (estimator) supervisor.attach_estimator(estimator);
         if (!workspace.is_none()) supervisor.set_workspace(workspace.cast<TargetingWorkspace>());
-        const SessionScript steps = SessionScript::by_name(script, duration, move);
         RtRunnerOptions options;
         options.duration_s = duration;
         options.realtime.enabled = realtime || require_realtime;

@@ -48,7 +48,8 @@ period jitter, overruns, dropped log records and fallback events at the end.
 
 session
   --duration S          length of the session in seconds (default 10)
-  --script NAME         demo: FREE with a push, then LOCKED with a push (default);
+  --script NAME         demo (default): FREE while a simulated hand moves the probe
+                        10 mm sideways and back, then LOCKED with a 5 N push;
                         hold: LOCKED where enabled
   --tip-move X,Y,Z      also an open-loop tip move by (X, Y, Z) mm, base frame
                         (at 70 % of the demo, 50 % of hold; needs an estimator)
@@ -241,13 +242,15 @@ int main(int argc, char** argv) {
     std::optional<LoadedScenario> scenario;
     if (simulated) scenario = load_scenario_file(resolve_scenario_file(o.scenario, scenario_dirs()), model);
     const Cia402Config cia402 = o.cia402_config.empty() ? Cia402Config::apollo() : load_cia402_config(o.cia402_config);
-    std::unique_ptr<RtPlant> plant =
-        make_plant(o.backend, SimBackendConfig{}, scenario ? scenario->environment : nullptr, cia402);
+    const SessionScript script = SessionScript::by_name(o.script, o.duration_s, o.tip_move_m);
+    // In simulation the script's hand grips the probe (on a robot, the clinician's does).
+    std::shared_ptr<WristEnvironment> environment;
+    if (scenario) environment = script.with_hand(scenario->environment, scenario->nominal_wrist);
+    std::unique_ptr<RtPlant> plant = make_plant(o.backend, SimBackendConfig{}, environment, cia402);
     Supervisor supervisor(plant->backend(), model, gains);
     std::unique_ptr<JacobianEstimator> estimator = make_estimator(o.estimator, o.J0);
     supervisor.attach_estimator(estimator.get());
     if (scenario) supervisor.set_workspace(scenario_workspace(*scenario));
-    const SessionScript script = SessionScript::by_name(o.script, o.duration_s, o.tip_move_m);
 
     RtRunnerOptions run;
     run.duration_s = o.duration_s;

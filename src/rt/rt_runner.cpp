@@ -10,6 +10,7 @@
 #include "freewrist/hal/cia402/drive_rig.hpp"
 #include "freewrist/hal/cia402/in_process_bus.hpp"
 #include "freewrist/hal/cia402/socketcan_transport.hpp"
+#include "freewrist/sim/hand_guide.hpp"
 #include "freewrist/rt/rt_log.hpp"
 
 namespace freewrist {
@@ -102,14 +103,32 @@ SessionScript SessionScript::hold() { return SessionScript{}; }
 SessionScript SessionScript::demo(double duration_s, const std::optional<Eigen::Vector3d>& tip_move_m) {
   SessionScript s;
   const double d = duration_s;
-  s.add({0.1 * d, ScriptAction::kMode, Mode::kFree, Eigen::Vector3d::Zero(), "FREE (gravity compensation)"});
-  s.add({0.1 * d, ScriptAction::kForce, Mode::kFree, Eigen::Vector3d(0.0, 1.5, 0.0), "a 1.5 N sideways push at W"});
-  s.add({0.3 * d, ScriptAction::kForce, Mode::kFree, Eigen::Vector3d::Zero(), "the push ends"});
-  s.add({0.4 * d, ScriptAction::kMode, Mode::kLocked, Eigen::Vector3d::Zero(), "LOCKED where the probe is"});
+  s.hand = HandStroke{0.1 * d, 0.3 * d, Eigen::Vector3d(0.0, 0.01, 0.0)};
+  s.add({0.1 * d, ScriptAction::kMode, Mode::kFree, Eigen::Vector3d::Zero(),
+         "FREE: the hand moves the probe 10 mm sideways and back"});
+  s.add({0.35 * d, ScriptAction::kMode, Mode::kLocked, Eigen::Vector3d::Zero(), "LOCKED where the probe is"});
   s.add({0.4 * d, ScriptAction::kForce, Mode::kLocked, Eigen::Vector3d(0.0, 0.0, -5.0), "a 5 N push down at W"});
   s.add({0.6 * d, ScriptAction::kForce, Mode::kLocked, Eigen::Vector3d::Zero(), "the push ends"});
   if (tip_move_m) s.add({0.7 * d, ScriptAction::kTipMove, Mode::kAdjustment, *tip_move_m, "open-loop tip move"});
   return s;
+}
+
+std::shared_ptr<WristEnvironment> SessionScript::with_hand(std::shared_ptr<WristEnvironment> environment,
+                                                           const Eigen::Vector3d& O_W_start) const {
+  if (!hand) return environment;
+  if (!environment) environment = std::make_shared<FreeSpaceEnvironment>(NominalPose::probe_axis_in_base());
+  constexpr double kPathPeriod = 0.01;
+  constexpr double kPi = 3.14159265358979323846;
+  const double length = std::max(kPathPeriod, hand->end_s - hand->start_s);
+  const auto rows = static_cast<Eigen::Index>(std::ceil(length / kPathPeriod)) + 1;
+  PathRows path(rows, 3);
+  for (Eigen::Index k = 0; k < rows; ++k) {
+    const double phase = std::min(1.0, static_cast<double>(k) * kPathPeriod / length);
+    path.row(k) = (O_W_start + 0.5 * (1.0 - std::cos(2.0 * kPi * phase)) * hand->O_offset_m).transpose();
+  }
+  HandGrip grip;
+  grip.release_at_end = true;  // then the robot holds the probe alone
+  return std::make_shared<HandGuidedEnvironment>(std::move(environment), path, hand->start_s, kPathPeriod, grip);
 }
 
 SessionScript SessionScript::by_name(const std::string& name, double duration_s,

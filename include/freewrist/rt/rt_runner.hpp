@@ -87,12 +87,22 @@ struct ScriptStep {
   std::string label;
 };
 
-/// Timed commands run between ticks (the supervisor is enabled, LOCKED, at 0).
+/// The clinician's hand in simulation: between start_s and end_s it moves W
+/// by offset (base frame) and back (a raised cosine), through a compliant grip
+/// (HandGuidedEnvironment), then lets go.
+struct HandStroke {
+  double start_s = 0.0;
+  double end_s = 0.0;
+  Eigen::Vector3d O_offset_m = Eigen::Vector3d::Zero();
+};
+
+/// Timed commands run between ticks (the supervisor is enabled, LOCKED, at 0),
+/// and the hand of the simulated clinician.
 class SessionScript {
  public:
-  /// Over a session of duration_s: FREE with a 1.5 N sideways push at 10 %
-  /// (the push ends at 30 %), LOCKED with a 5 N push down at 40 % (ends at
-  /// 60 %), and at 70 % an open-loop tip move by tip_move_m when given.
+  /// Over a session of duration_s: FREE at 10 % while the hand moves the probe
+  /// 10 mm sideways and back (until 30 %), LOCKED at 35 %, a 5 N push down at
+  /// W from 40 % to 60 %, and at 70 % an open-loop tip move by tip_move_m when given.
   static SessionScript demo(double duration_s, const std::optional<Eigen::Vector3d>& tip_move_m = std::nullopt);
   /// LOCKED where it is enabled, for the whole session.
   static SessionScript hold();
@@ -102,6 +112,13 @@ class SessionScript {
 
   void add(ScriptStep step);  // kept sorted by time
   const std::vector<ScriptStep>& steps() const noexcept { return steps_; }
+
+  std::optional<HandStroke> hand;
+  /// For a simulated plant: environment (nullptr: free space along the
+  /// nominal probe axis) with the script's hand gripping the probe at O_W_start,
+  /// or environment itself when the script has no hand.
+  std::shared_ptr<WristEnvironment> with_hand(std::shared_ptr<WristEnvironment> environment,
+                                              const Eigen::Vector3d& O_W_start) const;
 
  private:
   std::vector<ScriptStep> steps_;
