@@ -4,7 +4,8 @@
 //     ScriptedBackend, and the full simulated tick (physics + tissue + Broyden);
 //   - KDL's own solvers on the chain Kinematics owns (the implementation
 //     before the fixed-size recursions, for the before/after ratio);
-//   - the plant's combined dynamics() against the four separate calls;
+//   - the plant's combined dynamics() against the four separate calls, and
+//     the tick's one-pass kinematics() against its four calls;
 //   - batch reconstruction into a fresh result each call (what the Python
 //     binding does: ~170 MB allocated and first touched per million samples)
 //     against a reused one.
@@ -183,6 +184,32 @@ void BM_PlantDynamics_FourCalls(benchmark::State& state) {
 }
 BENCHMARK(BM_PlantDynamics_Combined);
 BENCHMARK(BM_PlantDynamics_FourCalls);
+
+void BM_TickKinematics_OnePass(benchmark::State& state) {
+  Kinematics kin{ApolloModel{}};
+  Vector6d q = NominalPose::joints_rad();
+  ArmKinematics k;
+  for (auto _ : state) {
+    q(0) += 1e-9;
+    kin.kinematics(q, k);
+    benchmark::DoNotOptimize(k.gravity_torque.data());
+  }
+}
+void BM_TickKinematics_FourCalls(benchmark::State& state) {
+  // What Supervisor::update_kinematics does today: W, T, J_W, g in four passes.
+  Kinematics kin{ApolloModel{}};
+  Vector6d q = NominalPose::joints_rad();
+  for (auto _ : state) {
+    q(0) += 1e-9;
+    const Eigen::Vector3d qa = q.head<3>();
+    benchmark::DoNotOptimize(kin.wrist_position(qa));
+    benchmark::DoNotOptimize(kin.tip_position(q));
+    benchmark::DoNotOptimize(kin.wrist_jacobian(qa));
+    benchmark::DoNotOptimize(kin.gravity_torque(qa));
+  }
+}
+BENCHMARK(BM_TickKinematics_OnePass);
+BENCHMARK(BM_TickKinematics_FourCalls);
 
 // ---------------------------------------------------------------- reconstruction: fresh vs reused result
 

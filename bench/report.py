@@ -231,6 +231,9 @@ def build_table(c: dict, py: dict) -> Table:
     if "BM_PlantDynamics_Combined" in rt:
         comb, four = ns(rt["BM_PlantDynamics_Combined"]), ns(rt["BM_PlantDynamics_FourCalls"])
         t.add("plant step: dynamics() (M, C qd + g, J_W at once)", comb, "ns", four, "four separate calls")
+    if "BM_TickKinematics_OnePass" in rt:
+        t.add("a tick's kinematics() (W, T, J_W, g at once)", ns(rt["BM_TickKinematics_OnePass"]), "ns",
+              ns(rt["BM_TickKinematics_FourCalls"]), "four separate calls")
 
     t.section("kinematics and gravity through Python (W, T, J_W, gravity: 4 calls)")
     t.add("our bindings", py["py_four_calls_ns"], "ns", py["numpy_kinematics_ns"], "pure NumPy")

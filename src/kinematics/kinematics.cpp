@@ -272,8 +272,7 @@ Eigen::Matrix3d Kinematics::wrist_jacobian(const Eigen::Vector3d& q_active) {
 
 double Kinematics::condition_number(const Eigen::Matrix3d& matrix) { return linalg::condition_number(matrix); }
 
-Eigen::Vector3d Kinematics::gravity_torque(const Eigen::Vector3d& q_active) {
-  arm_frames(q_active);
+Eigen::Vector3d Kinematics::gravity_from_frames() const noexcept {
   // tau_j = z_j . ((S_j - M_j o_j) x (-g)): M_j and S_j the mass and first
   // moment of everything joint j carries (Newton-Euler at rest, in closed form).
   const Eigen::Vector3d minus_g = -model_.gravity_in_base_m_s2;
@@ -291,6 +290,19 @@ Eigen::Vector3d Kinematics::gravity_torque(const Eigen::Vector3d& q_active) {
     tau(i) = R_[k].col(2).dot((moment - mass * o_[k]).cross(minus_g));
   }
   return tau;
+}
+
+Eigen::Vector3d Kinematics::gravity_torque(const Eigen::Vector3d& q_active) {
+  arm_frames(q_active);
+  return gravity_from_frames();
+}
+
+void Kinematics::kinematics(const Vector6d& q, ArmKinematics& out) noexcept {
+  full_frames(q, kNumJoints);  // frames 1-3 and W first, then 4-6
+  out.O_W = O_W_;
+  out.O_T = o_[kNumJoints - 1] + R_[kNumJoints - 1] * tip_placement_.p;
+  out.wrist_jacobian = jacobian_at_wrist();
+  out.gravity_torque = gravity_from_frames();
 }
 
 Eigen::Matrix3d Kinematics::mass_matrix(const Eigen::Vector3d& q_active) {

@@ -1,6 +1,6 @@
 // The fixed-size recursions of Kinematics (forward kinematics, J_W,
-// Newton-Euler, composite inertia) and the combined dynamics() call used by
-// the simulated plant, against KDL's own solvers on the very chains the
+// Newton-Euler, composite inertia), the combined dynamics() call used by
+// the simulated plant and the one-pass kinematics() of a tick, against KDL's own solvers on the very chains the
 // Kinematics object owns (and against each other), at random states.
 #include <gtest/gtest.h>
 
@@ -93,6 +93,13 @@ TEST_P(DynamicsAgainstKdl, EveryQuantityMatchesKdlsSolvers) {
     EXPECT_LT((d.bias_torque - (kin.coriolis_torque(qa, qd) + kin.gravity_torque(qa))).cwiseAbs().maxCoeff(), 1e-13);
     EXPECT_EQ(d.wrist_jacobian, J_W);
     EXPECT_EQ(d.O_W, kin.wrist_position(qa));
+    // And the tick's one-pass kinematics equals the four calls.
+    ArmKinematics a;
+    kin.kinematics(q, a);
+    EXPECT_EQ(a.O_W, kin.wrist_position(qa));
+    EXPECT_EQ(a.O_T, kin.tip_position(q));
+    EXPECT_EQ(a.wrist_jacobian, kin.wrist_jacobian(qa));
+    EXPECT_EQ(a.gravity_torque, kin.gravity_torque(qa));
   }
 }
 

@@ -44,6 +44,14 @@ enum class WristIkStatus : int {
 
 const char* to_string(WristIkStatus status);
 
+/// What a control tick needs of the kinematics at one state, from one pass.
+struct ArmKinematics {
+  Eigen::Vector3d O_W = Eigen::Vector3d::Zero();                 // the wrist centre
+  Eigen::Vector3d O_T = Eigen::Vector3d::Zero();                 // the probe tip
+  Eigen::Matrix3d wrist_jacobian = Eigen::Matrix3d::Identity();  // J_W = dW/dq
+  Eigen::Vector3d gravity_torque = Eigen::Vector3d::Zero();      // g(q)
+};
+
 /// Everything the arm's equations of motion need at one state, from one pass:
 /// M(q) qdd + C(q, qd) qd + g(q) = tau + J_W^T f_W.
 struct ArmDynamics {
@@ -91,6 +99,10 @@ class Kinematics {
   /// gravity_torque(), wrist_jacobian() and wrist_position() to ~1e-15.
   void dynamics(const Eigen::Vector3d& q_active, const Eigen::Vector3d& qd_active, ArmDynamics& out) noexcept;
 
+  /// W, T, J_W and g(q) together, sharing one forward pass (a tick's
+  /// kinematics): the same values as the four separate calls to ~1e-15.
+  void kinematics(const Vector6d& q, ArmKinematics& out) noexcept;
+
   /// The KDL chains the model defines (for reference computations with KDL's
   /// solvers): joints 1-3 then a fixed segment to W carrying the wrist
   /// payload; joints 1-6 then a fixed segment to the probe tip.
@@ -127,6 +139,8 @@ class Kinematics {
   void full_frames(const Vector6d& q, int last_frame) noexcept;
   /// Bodies' centres of mass and inertias in the base frame (after arm_frames).
   void body_state() noexcept;
+  /// g(q) from the frames of arm_frames (centres of mass computed here).
+  Eigen::Vector3d gravity_from_frames() const noexcept;
   /// Recursive Newton-Euler with zero joint acceleration (after arm_frames,
   /// body_state): C(q, qd) qd, plus g(q) when base_acceleration = -gravity.
   Eigen::Vector3d newton_euler(const Eigen::Vector3d& qd, const Eigen::Vector3d& base_acceleration) const noexcept;
