@@ -64,7 +64,7 @@ void bind_rt_runner(py::module_& m) {
          const ControllerConfig& controller_config, std::shared_ptr<JacobianEstimator> estimator,
          const py::object& workspace, const std::string& script, double duration, const py::object& tip_move,
          const std::string& log, double log_rate, bool realtime, bool require_realtime, int priority, int cpu,
-         bool print_events) {
+         bool lock_memory, bool print_events) {
         std::optional<Eigen::Vector3d> move;
         if (!tip_move.is_none()) move = as_vector3(tip_move, "tip_move");
         const SessionScript steps = SessionScript::by_name(script, duration, move);
@@ -80,6 +80,7 @@ void bind_rt_runner(py::module_& m) {
         options.realtime.enabled = realtime || require_realtime;
         options.realtime.priority = priority;
         options.realtime.cpu = cpu;
+        options.realtime.lock_memory = lock_memory;
         options.require_realtime = require_realtime;
         options.log_path = log;
         if (!(log_rate > 0.0)) throw ConfigError("run_rt_session.log_rate: must be > 0");
@@ -95,15 +96,16 @@ void bind_rt_runner(py::module_& m) {
       py::arg("workspace") = py::none(), py::arg("script") = "demo", py::arg("duration") = 10.0,
       py::arg("tip_move") = py::none(), py::arg("log") = "", py::arg("log_rate") = 100.0,
       py::arg("realtime") = false, py::arg("require_realtime") = false, py::arg("priority") = 80,
-      py::arg("cpu") = -1, py::arg("print_events") = false, R"doc(
+      py::arg("cpu") = -1, py::arg("lock_memory") = true, py::arg("print_events") = false, R"doc(
 One session of the real-time runner (what freewrist-rt runs), blocking for
 `duration` seconds of wall time: the supervisor, its controller and the
 estimator on `backend` ("sim", "cia402-sim", "cia402:<iface>") woken at
 absolute 1 kHz deadlines, the script ("demo": FREE with a push, LOCKED with
 a push, then an optional open-loop tip move by `tip_move` (m, base frame);
 "hold"), the log (CSV that freewrist.replay reads) written on this thread.
-realtime=True asks for SCHED_FIFO (priority, cpu) and mlockall for the loop
-(left as they were afterwards); by default it runs without. Returns an RtReport.)doc");
+realtime=True asks for SCHED_FIFO (priority, cpu) and, with lock_memory,
+mlockall (undone afterwards) for the loop; by default it runs without.
+Returns an RtReport.)doc");
 }
 
 }  // namespace bindings

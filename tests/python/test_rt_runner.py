@@ -50,7 +50,8 @@ def test_a_session_logs_what_replay_reads(tmp_path):
 
 def test_a_required_real_time_that_cannot_be_granted_refuses_to_run():
     report = fw.run_rt_session(duration=0.2, script="hold", controller_config=tolerant_gains(),
-                               require_realtime=True, cpu=1000)  # no such CPU: never granted
+                               require_realtime=True, cpu=1000,  # no such CPU: never granted
+                               lock_memory=False)  # (mlockall of a whole pytest process is needless)
     assert report.exit_code == 4 and report.ticks == 0
     assert "not granted" in report.error
     assert report.realtime_warnings
