@@ -2,7 +2,6 @@
 
 #include <cerrno>
 #include <cstring>
-#include <ctime>
 #include <sstream>
 
 namespace freewrist {
@@ -123,15 +122,6 @@ std::size_t LogWriter::drain() {
     ++handled;
   }
   return handled;
-}
-
-void LogWriter::run(const std::atomic<bool>& stop, int idle_ms) {
-  const timespec idle{0, static_cast<long>(idle_ms) * 1000000L};
-  while (!stop.load(std::memory_order_acquire)) {
-    if (drain() == 0) nanosleep(&idle, nullptr);
-  }
-  drain();
-  if (file_) std::fflush(file_);
 }
 
 }  // namespace freewrist

@@ -6,6 +6,7 @@
 // except where a stall is made on purpose.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <sstream>

@@ -19,7 +19,6 @@
 //   J_xx..J_zz the J targeting uses (insertion frame, row-major).
 #pragma once
 
-#include <atomic>
 #include <cstdint>
 #include <cstdio>
 #include <string>
@@ -90,11 +89,9 @@ class LogWriter {
   LogWriter(const LogWriter&) = delete;
   LogWriter& operator=(const LogWriter&) = delete;
 
-  /// Writes what is waiting; returns the number of records and events handled.
+  /// Writes what is waiting (events first); returns the number of records and
+  /// events handled. The consumer side of both rings: one thread only.
   std::size_t drain();
-  /// drain() in a loop, sleeping idle_ms when both rings are empty, until
-  /// stop is true, then a last drain(). For a std::thread.
-  void run(const std::atomic<bool>& stop, int idle_ms = 2);
 
   std::uint64_t records_written() const noexcept { return records_written_; }
   std::uint64_t events_written() const noexcept { return events_written_; }
