@@ -114,13 +114,7 @@ controller's), integration step, friction, brakes, encoders.)doc");
       .def(
           "inject",
           [](SimBackend& b, InjectedFaultType type, int joint, double t_start, double t_end, double magnitude) {
-            InjectedFault fault;
-            fault.type = type;
-            fault.joint = joint;
-            fault.t_start_s = t_start;
-            fault.t_end_s = t_end;
-            fault.magnitude = magnitude;
-            b.inject(fault);
+            b.inject(InjectedFault{type, joint, t_start, t_end, magnitude});
           },
           py::arg("type"), py::arg("joint") = -1, py::arg("t_start") = 0.0, py::arg("t_end") = 1e300,
           py::arg("magnitude") = 0.0,

@@ -17,14 +17,8 @@ class Injected : public ::testing::Test {
     backend.configure();
     backend.activate();
   }
-  InjectedFault fault(InjectedFaultType type, int joint, double t0, double t1 = 1e300, double magnitude = 0.0) {
-    InjectedFault f;
-    f.type = type;
-    f.joint = joint;
-    f.t_start_s = t0;
-    f.t_end_s = t1;
-    f.magnitude = magnitude;
-    return f;
+  static InjectedFault fault(InjectedFaultType type, int joint, double t0, double t1 = 1e300, double magnitude = 0.0) {
+    return InjectedFault{type, joint, t0, t1, magnitude};
   }
 };
 

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <ostream>
 #include <limits>
 #include <random>
 
@@ -59,6 +60,8 @@ struct FaultCase {
   FaultCause expected;
   bool inject_keeps_failing_reads = false;
 };
+
+void PrintTo(const FaultCase& c, std::ostream* os) { *os << c.name; }
 
 class SupervisorFaults : public ::testing::TestWithParam<FaultCase> {};
 

@@ -36,11 +36,24 @@ def test_a_session_logs_what_replay_reads(tmp_path):
     for part in ("period", "wake-up latency", "deadline misses", "dropped", "fallback events"):
         assert part in report.summary()
 
+    # The log's times are the ticks' scheduled times (multiples of 1 ms), every
+    # 10 ms; only a skipped deadline (a loaded machine) may move a record off
+    # that grid, and then replay resamples it and says so.
+    raw = replay.read_log(log, resample=False)
+    assert raw.kind == "positions" and len(raw) == report.log_records
+    ticks = raw.t / 1e-3
+    assert np.allclose(ticks, np.round(ticks), atol=1e-6)
+    steps = np.round(np.diff(ticks)).astype(int)
+    assert (steps > 0).all()
+    off_grid = int(np.count_nonzero(steps != 10))
+    assert off_grid <= 2 * report.skipped_deadlines, (off_grid, report.skipped_deadlines)
     recorded = replay.read_log(log)
-    assert recorded.kind == "positions"
-    assert not recorded.resampled and recorded.warnings == []  # 100 Hz on the scheduled times
-    assert len(recorded) == report.log_records
-    assert np.allclose(np.diff(recorded.t), 0.01)
+    if report.skipped_deadlines == 0:
+        assert not recorded.resampled and recorded.warnings == []
+        assert np.allclose(np.diff(recorded.t), 0.01)
+    else:
+        assert recorded.resampled == (off_grid > 0)
+        assert all("resampled" in w for w in recorded.warnings)
     # W stays near the nominal wrist (LOCKED, FREE with a push, then LOCKED again).
     assert np.linalg.norm(recorded.O_W - s.nominal_wrist, axis=1).max() < 0.05
     result = replay.run_replay(recorded, ["broyden", "alam"])
