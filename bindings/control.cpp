@@ -14,41 +14,6 @@ void vector3_property(py::class_<T>& cls, const char* name, Eigen::Vector3d T::*
       [member, name](T& self, const py::object& value) { self.*member = as_vector3(value, name); }, doc);
 }
 
-py::dict flight_record_arrays(const FlightRecorder& recorder, bool dump) {
-  const std::size_t n = dump ? recorder.dump_size() : recorder.size();
-  Eigen::VectorXd t(n);
-  Eigen::VectorXi mode(n), fault(n);
-  MatrixX3dRowMajor q(n, 3), qp(n, 3), W(n, 3), T(n, 3), Wd(n, 3), tau(n, 3);
-  Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> J(n, 9);
-  for (std::size_t i = 0; i < n; ++i) {
-    const TickRecord& r = dump ? recorder.dump_at(i) : recorder.at(i);
-    const Eigen::Index k = static_cast<Eigen::Index>(i);
-    t(k) = r.t_s;
-    mode(k) = static_cast<int>(r.mode);
-    fault(k) = static_cast<int>(r.fault);
-    q.row(k) = r.q_active.transpose();
-    qp.row(k) = r.q_passive.transpose();
-    W.row(k) = r.O_W.transpose();
-    T.row(k) = r.O_T.transpose();
-    Wd.row(k) = r.O_W_setpoint.transpose();
-    tau.row(k) = r.tau_command.transpose();
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) J(k, 3 * a + b) = r.I_J(a, b);
-  }
-  py::dict out;
-  out["t"] = t;
-  out["mode"] = mode;
-  out["fault"] = fault;
-  out["q_active"] = q;
-  out["q_passive"] = qp;
-  out["O_W"] = W;
-  out["O_T"] = T;
-  out["O_W_setpoint"] = Wd;
-  out["tau_command"] = tau;
-  out["I_J"] = J;
-  return out;
-}
-
 }  // namespace
 
 void bind_control(py::module_& m) {
@@ -281,9 +246,8 @@ for the dwell time), timeout or fault; see move_result.)doc")
       .def_property_readonly("brake_failure", &Supervisor::brake_failure)
       .def(
           "flight_recorder",
-          [](const Supervisor& s, bool dump) { return flight_record_arrays(s.flight_recorder(), dump); },
-          py::arg("dump") = true,
-          "The flight recorder as a dict of arrays (oldest first): dump=True the copy frozen at the first FAULT "
+          [](const Supervisor& s, bool dump) { return s.flight_recorder().columns(dump); }, py::arg("dump") = true,
+          "The flight recorder as TickRecords (oldest first): dump=True the copy frozen at the first FAULT "
           "since recover() (empty if none), dump=False the ring as it is now.")
       .def("tick", &Supervisor::tick, py::arg("t"))
       .def_property_readonly("mode", &Supervisor::mode)

@@ -7,32 +7,39 @@ namespace freewrist {
 namespace bindings {
 
 void bind_rt(py::module_& m) {
-  py::class_<Trajectory>(m, "Trajectory", R"doc(
-One row per tick of a batch run (read-only numpy views; base frame, SI units):
-t, mode, status, fault, move (MoveOutcome), q_active, qd_filtered, q_passive,
-O_W, O_T, O_W_setpoint, O_T_setpoint, O_force_at_W, tau_requested, tau_command,
-I_J (the estimate of J, insertion frame, one row-major 3x3 per row: (N, 9)), and the simulator's
-ground truth O_W_true, O_T_true and O_external_force.)doc")
-      .def_readonly("t", &Trajectory::t_s)
-      .def_readonly("mode", &Trajectory::mode)
-      .def_readonly("status", &Trajectory::status)
-      .def_readonly("fault", &Trajectory::fault)
-      .def_readonly("move", &Trajectory::move)
-      .def_readonly("I_J", &Trajectory::I_J)
-      .def_readonly("O_T_setpoint", &Trajectory::O_T_setpoint)
-      .def_readonly("q_active", &Trajectory::q_active)
-      .def_readonly("qd_filtered", &Trajectory::qd_filtered)
-      .def_readonly("q_passive", &Trajectory::q_passive)
-      .def_readonly("O_W", &Trajectory::O_W)
-      .def_readonly("O_T", &Trajectory::O_T)
-      .def_readonly("O_W_setpoint", &Trajectory::O_W_setpoint)
-      .def_readonly("O_force_at_W", &Trajectory::O_force_at_W)
-      .def_readonly("tau_requested", &Trajectory::tau_requested)
-      .def_readonly("tau_command", &Trajectory::tau_command)
+  py::class_<TickRecords>(m, "TickRecords", R"doc(
+Tick records in columns, one row per tick (read-only numpy views; base frame, SI
+units): t, mode, fault, status, move (enums as int), estimator_fallback,
+brakes_engaged, brake_failure (0/1), q_active, qd_filtered, q_passive, O_W, O_T,
+O_W_setpoint, O_T_setpoint, O_force_at_W, tau_requested, tau_command, and I_J
+(the J targeting uses, insertion frame, one row-major 3x3 per row: (N, 9)).)doc")
+      .def_readonly("t", &TickRecords::t_s)
+      .def_readonly("mode", &TickRecords::mode)
+      .def_readonly("fault", &TickRecords::fault)
+      .def_readonly("status", &TickRecords::status)
+      .def_readonly("move", &TickRecords::move)
+      .def_readonly("estimator_fallback", &TickRecords::estimator_fallback)
+      .def_readonly("brakes_engaged", &TickRecords::brakes_engaged)
+      .def_readonly("brake_failure", &TickRecords::brake_failure)
+      .def_readonly("q_active", &TickRecords::q_active)
+      .def_readonly("qd_filtered", &TickRecords::qd_filtered)
+      .def_readonly("q_passive", &TickRecords::q_passive)
+      .def_readonly("O_W", &TickRecords::O_W)
+      .def_readonly("O_T", &TickRecords::O_T)
+      .def_readonly("O_W_setpoint", &TickRecords::O_W_setpoint)
+      .def_readonly("O_T_setpoint", &TickRecords::O_T_setpoint)
+      .def_readonly("O_force_at_W", &TickRecords::O_force_at_W)
+      .def_readonly("tau_requested", &TickRecords::tau_requested)
+      .def_readonly("tau_command", &TickRecords::tau_command)
+      .def_readonly("I_J", &TickRecords::I_J)
+      .def("__len__", &TickRecords::size);
+
+  py::class_<Trajectory, TickRecords>(m, "Trajectory", R"doc(
+One row per tick of a batch run: the TickRecords, and the simulator's ground
+truth O_W_true, O_T_true and O_external_force (base frame, m and N).)doc")
       .def_readonly("O_W_true", &Trajectory::O_W_true)
       .def_readonly("O_T_true", &Trajectory::O_T_true)
-      .def_readonly("O_external_force", &Trajectory::O_external_force)
-      .def("__len__", &Trajectory::size);
+      .def_readonly("O_external_force", &Trajectory::O_external_force);
 
   py::class_<SimSession>(m, "SimSession", R"doc(
 A SimBackend and the Supervisor that drives it, run N ticks at a time in C++.

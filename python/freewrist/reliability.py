@@ -66,9 +66,9 @@ class FaultOutcome:
     lost_records: int
 
 
-def _lost_records(dump: dict, period: float, allowed_gaps: int = 0) -> int:
+def _lost_records(dump, period: float, allowed_gaps: int = 0) -> int:
     """Ticks missing from the flight recorder's dump (gaps in its time stamps)."""
-    t = np.asarray(dump["t"])
+    t = np.asarray(dump.t)
     if t.size < 2:
         return 0
     gaps = np.round(np.diff(t) / period).astype(int) - 1

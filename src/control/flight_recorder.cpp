@@ -29,4 +29,12 @@ void FlightRecorder::freeze() noexcept {
   dump_size_ = n;
 }
 
+TickRecords FlightRecorder::columns(bool dump) const {
+  const std::size_t n = dump ? dump_size_ : size();
+  TickRecords out;
+  out.resize(static_cast<Eigen::Index>(n));
+  for (std::size_t i = 0; i < n; ++i) out.store(static_cast<Eigen::Index>(i), dump ? dump_[i] : at(i));
+  return out;
+}
+
 }  // namespace freewrist

@@ -5,49 +5,19 @@
 namespace freewrist {
 
 void Trajectory::resize(Eigen::Index n) {
-  t_s.resize(n);
-  mode.resize(n);
-  status.resize(n);
-  fault.resize(n);
-  move.resize(n);
-  I_J.resize(n, 9);
-  for (MatrixX3dRowMajor* m : {&q_active, &qd_filtered, &q_passive, &O_W, &O_T, &O_W_setpoint, &O_T_setpoint, &O_force_at_W,
-                               &tau_requested, &tau_command, &O_W_true, &O_T_true, &O_external_force})
-    m->resize(n, 3);
+  TickRecords::resize(n);
+  for (MatrixX3dRowMajor* m : {&O_W_true, &O_T_true, &O_external_force}) m->resize(n, 3);
 }
 
 void Trajectory::truncate(Eigen::Index n) {
   if (n >= size()) return;
-  t_s.conservativeResize(n);
-  mode.conservativeResize(n);
-  status.conservativeResize(n);
-  fault.conservativeResize(n);
-  move.conservativeResize(n);
-  I_J.conservativeResize(n, 9);
-  for (MatrixX3dRowMajor* m : {&q_active, &qd_filtered, &q_passive, &O_W, &O_T, &O_W_setpoint, &O_T_setpoint,
-                               &O_force_at_W, &tau_requested, &tau_command, &O_W_true, &O_T_true, &O_external_force})
-    m->conservativeResize(n, 3);
+  TickRecords::truncate(n);
+  for (MatrixX3dRowMajor* m : {&O_W_true, &O_T_true, &O_external_force}) m->conservativeResize(n, 3);
 }
 
 void Trajectory::store(Eigen::Index k, const TickRecord& r, const Eigen::Vector3d& W_true,
                        const Eigen::Vector3d& T_true, const Eigen::Vector3d& f_external) noexcept {
-  t_s(k) = r.t_s;
-  mode(k) = static_cast<int>(r.mode);
-  status(k) = static_cast<int>(r.status);
-  fault(k) = static_cast<int>(r.fault);
-  move(k) = static_cast<int>(r.move);
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) I_J(k, 3 * i + j) = r.I_J(i, j);
-  q_active.row(k) = r.q_active.transpose();
-  qd_filtered.row(k) = r.qd_filtered.transpose();
-  q_passive.row(k) = r.q_passive.transpose();
-  O_W.row(k) = r.O_W.transpose();
-  O_T.row(k) = r.O_T.transpose();
-  O_W_setpoint.row(k) = r.O_W_setpoint.transpose();
-  O_T_setpoint.row(k) = r.O_T_setpoint.transpose();
-  O_force_at_W.row(k) = r.O_force_at_W.transpose();
-  tau_requested.row(k) = r.tau_requested.transpose();
-  tau_command.row(k) = r.tau_command.transpose();
+  TickRecords::store(k, r);
   O_W_true.row(k) = W_true.transpose();
   O_T_true.row(k) = T_true.transpose();
   O_external_force.row(k) = f_external.transpose();

@@ -105,5 +105,74 @@ TEST(FlightRecorder, KeepsTheLastTicksInOrderAndFreezesOnce) {
   EXPECT_THROW(FlightRecorder(0), ConfigError);
 }
 
+TEST(FlightRecorder, ColumnsHoldEveryFieldOfEveryRecordOldestFirst) {
+  FlightRecorder recorder(3);
+  for (int k = 1; k <= 5; ++k) {
+    TickRecord r;
+    r.t_s = 0.001 * k;
+    r.mode = k == 5 ? Mode::kFault : Mode::kLocked;
+    r.fault = k == 5 ? FaultCause::kEncoderJump : FaultCause::kNone;
+    r.status = TickStatus::kLimited;
+    r.move = MoveOutcome::kActive;
+    r.estimator_fallback = k % 2 == 0;
+    r.brakes_engaged = false;
+    r.brake_failure = k == 5;
+    r.q_active = Eigen::Vector3d(k, 2 * k, 3 * k);
+    r.qd_filtered = -r.q_active;
+    r.q_passive = 0.5 * r.q_active;
+    r.O_W = Eigen::Vector3d(0.1, 0.0, -k);
+    r.O_T = 2.0 * r.O_W;
+    r.O_W_setpoint = 3.0 * r.O_W;
+    r.O_T_setpoint = 4.0 * r.O_W;
+    r.O_force_at_W = Eigen::Vector3d::Constant(k);
+    r.tau_requested = Eigen::Vector3d::Constant(-k);
+    r.tau_command = Eigen::Vector3d::Constant(0.5 * k);
+    r.I_J << 1, 2, 3, 4, 5, 6, 7, 8, k;
+    recorder.push(r);
+    if (k == 4) recorder.freeze();
+  }
+  const TickRecords live = recorder.columns(false);
+  ASSERT_EQ(live.size(), 3);
+  for (Eigen::Index i = 0; i < 3; ++i) {
+    const TickRecord& r = recorder.at(static_cast<std::size_t>(i));
+    EXPECT_DOUBLE_EQ(live.t_s(i), r.t_s);
+    EXPECT_EQ(live.mode(i), static_cast<int>(r.mode));
+    EXPECT_EQ(live.fault(i), static_cast<int>(r.fault));
+    EXPECT_EQ(live.status(i), static_cast<int>(r.status));
+    EXPECT_EQ(live.move(i), static_cast<int>(r.move));
+    EXPECT_EQ(live.estimator_fallback(i), r.estimator_fallback ? 1 : 0);
+    EXPECT_EQ(live.brakes_engaged(i), 0);
+    EXPECT_EQ(live.brake_failure(i), r.brake_failure ? 1 : 0);
+    EXPECT_EQ(Eigen::Vector3d(live.q_active.row(i)), r.q_active);
+    EXPECT_EQ(Eigen::Vector3d(live.qd_filtered.row(i)), r.qd_filtered);
+    EXPECT_EQ(Eigen::Vector3d(live.q_passive.row(i)), r.q_passive);
+    EXPECT_EQ(Eigen::Vector3d(live.O_W.row(i)), r.O_W);
+    EXPECT_EQ(Eigen::Vector3d(live.O_T.row(i)), r.O_T);
+    EXPECT_EQ(Eigen::Vector3d(live.O_W_setpoint.row(i)), r.O_W_setpoint);
+    EXPECT_EQ(Eigen::Vector3d(live.O_T_setpoint.row(i)), r.O_T_setpoint);
+    EXPECT_EQ(Eigen::Vector3d(live.O_force_at_W.row(i)), r.O_force_at_W);
+    EXPECT_EQ(Eigen::Vector3d(live.tau_requested.row(i)), r.tau_requested);
+    EXPECT_EQ(Eigen::Vector3d(live.tau_command.row(i)), r.tau_command);
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) EXPECT_EQ(live.I_J(i, 3 * a + b), r.I_J(a, b));
+  }
+  EXPECT_DOUBLE_EQ(live.t_s(0), 0.003);
+  const TickRecords dump = recorder.columns(true);
+  ASSERT_EQ(dump.size(), 3);
+  EXPECT_DOUBLE_EQ(dump.t_s(0), 0.002);
+  EXPECT_DOUBLE_EQ(dump.t_s(2), 0.004);
+  EXPECT_EQ(dump.I_J(2, 8), 4.0);
+  recorder.clear_dump();
+  EXPECT_EQ(recorder.columns(true).size(), 0);
+
+  TickRecords shorter = live;
+  shorter.truncate(2);
+  EXPECT_EQ(shorter.size(), 2);
+  EXPECT_EQ(shorter.I_J.rows(), 2);
+  EXPECT_EQ(shorter.tau_command.rows(), 2);
+  EXPECT_EQ(shorter.brake_failure.size(), 2);
+  EXPECT_DOUBLE_EQ(shorter.t_s(1), live.t_s(1));
+}
+
 }  // namespace
 }  // namespace freewrist

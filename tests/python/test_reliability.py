@@ -48,18 +48,18 @@ def test_flight_recorder_dump_holds_the_moments_before_the_fault():
     session.backend.inject(fw.InjectedFaultType.ENCODER_JUMP, joint=2, t_start=session.time + 1e-3, magnitude=0.05)
     session.run(100)
     dump = session.supervisor.flight_recorder(True)
-    assert len(dump["t"]) == fw.ControllerConfig().flight_recorder_ticks
-    np.testing.assert_allclose(np.diff(dump["t"]), 1e-3, rtol=1e-9)  # consecutive: nothing lost
-    modes = dump["mode"]
+    assert len(dump.t) == fw.ControllerConfig().flight_recorder_ticks
+    np.testing.assert_allclose(np.diff(dump.t), 1e-3, rtol=1e-9)  # consecutive: nothing lost
+    modes = dump.mode
     assert modes[-1] == int(fw.Mode.FAULT) and modes[-2] == int(fw.Mode.LOCKED)  # frozen at the fault
-    assert dump["fault"][-1] == int(fw.FaultCause.ENCODER_JUMP)
-    assert dump["I_J"].shape == (len(dump["t"]), 9)
+    assert dump.fault[-1] == int(fw.FaultCause.ENCODER_JUMP)
+    assert dump.I_J.shape == (len(dump.t), 9)
     # The live ring goes on; the dump stays frozen until recover().
     live = session.supervisor.flight_recorder(False)
-    assert live["t"][-1] > dump["t"][-1]
+    assert live.t[-1] > dump.t[-1]
     session.backend.clear_injected_faults()
     assert session.supervisor.recover(session.time) == fw.CommandStatus.ACCEPTED
-    assert len(session.supervisor.flight_recorder(True)["t"]) == 0
+    assert len(session.supervisor.flight_recorder(True).t) == 0
 
 
 def test_fault_injection_is_validated():

@@ -34,6 +34,10 @@ class FlightRecorder {
   std::size_t dump_size() const noexcept { return dump_size_; }
   const TickRecord& dump_at(std::size_t i) const noexcept { return dump_[i]; }
 
+  /// In columns, oldest first: the dump (dump = true) or the ring as it is now.
+  /// Allocates: for the owner of the loop, after the fact.
+  TickRecords columns(bool dump) const;
+
  private:
   std::vector<TickRecord> ring_;
   std::vector<TickRecord> dump_;

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 
 #include "freewrist/control/targeting.hpp"
+#include "freewrist/linalg.hpp"
 
 namespace freewrist {
 
@@ -77,6 +78,25 @@ struct TickRecord {
   bool brakes_engaged = true;                               // brake feedback of the backend
   bool brake_failure = false;                               // asked to engage, did not in time
   MoveOutcome move = MoveOutcome::kNone;                    // of the current / last tip move
+};
+
+/// TickRecords in columns, one row per tick (the flight recorder's contents
+/// and the base of a session's Trajectory). Enums and flags as int.
+struct TickRecords {
+  Eigen::VectorXd t_s;
+  Eigen::VectorXi mode, fault, status, move;
+  Eigen::VectorXi estimator_fallback, brakes_engaged, brake_failure;  // 0 / 1
+  MatrixX3dRowMajor q_active, qd_filtered, q_passive;
+  MatrixX3dRowMajor O_W, O_T, O_W_setpoint, O_T_setpoint, O_force_at_W;
+  MatrixX3dRowMajor tau_requested, tau_command;
+  Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> I_J;  // row-major 3x3 per row
+
+  void resize(Eigen::Index n);
+  /// Keeps the first n rows.
+  void truncate(Eigen::Index n);
+  Eigen::Index size() const { return t_s.size(); }
+  /// Stores tick k. No allocation (the arrays are presized).
+  void store(Eigen::Index k, const TickRecord& record) noexcept;
 };
 
 }  // namespace freewrist

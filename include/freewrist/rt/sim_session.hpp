@@ -15,23 +15,14 @@
 namespace freewrist {
 
 
-/// One row per tick (base frame, SI units).
-struct Trajectory {
-  Eigen::VectorXd t_s;
-  Eigen::VectorXi mode;    // Mode as int
-  Eigen::VectorXi status;  // TickStatus as int
-  Eigen::VectorXi fault;   // FaultCause as int
-  Eigen::VectorXi move;    // MoveOutcome as int
-  MatrixX3dRowMajor q_active, qd_filtered, q_passive;
-  MatrixX3dRowMajor O_W, O_T, O_W_setpoint, O_T_setpoint, O_force_at_W;
-  Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> I_J;  // the estimate, row-major 3x3 per row
-  MatrixX3dRowMajor tau_requested, tau_command;
-  MatrixX3dRowMajor O_W_true, O_T_true, O_external_force;  // ground truth of the simulator
+/// One row per tick (base frame, SI units): what the supervisor recorded, and
+/// the simulator's ground truth.
+struct Trajectory : TickRecords {
+  MatrixX3dRowMajor O_W_true, O_T_true, O_external_force;
 
   void resize(Eigen::Index n);
   /// Keeps the first n rows.
   void truncate(Eigen::Index n);
-  Eigen::Index size() const { return t_s.size(); }
   /// Stores tick k. No allocation (the arrays are presized).
   void store(Eigen::Index k, const TickRecord& record, const Eigen::Vector3d& O_W_true,
              const Eigen::Vector3d& O_T_true, const Eigen::Vector3d& O_external_force) noexcept;
