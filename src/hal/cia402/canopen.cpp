@@ -104,17 +104,23 @@ std::uint8_t expedited_command(std::uint8_t base, std::uint8_t size) noexcept {
   return static_cast<std::uint8_t>(base | 0x03 | ((4 - size) << 2));
 }
 
+// An expedited transfer carrying 1..4 bytes of value (size clamped to that).
+CanFrame expedited_transfer(std::uint32_t cob_id, std::uint8_t command_base, std::uint16_t index,
+                            std::uint8_t subindex, std::uint32_t value, std::uint8_t size) noexcept {
+  if (size < 1) size = 1;
+  if (size > 4) size = 4;
+  CanFrame f = frame(cob_id, 8);
+  f.data[0] = expedited_command(command_base, size);
+  put_multiplexer(f, index, subindex);
+  put_u32(&f.data[4], value & mask_for(size));
+  return f;
+}
+
 }  // namespace
 
 CanFrame sdo_download_request(std::uint8_t node, std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
                               std::uint8_t size) noexcept {
-  if (size < 1) size = 1;
-  if (size > 4) size = 4;
-  CanFrame f = frame(kSdoRxBase + node, 8);
-  f.data[0] = expedited_command(0x20, size);
-  put_multiplexer(f, index, subindex);
-  put_u32(&f.data[4], value & mask_for(size));
-  return f;
+  return expedited_transfer(kSdoRxBase + node, 0x20, index, subindex, value, size);
 }
 
 CanFrame sdo_upload_request(std::uint8_t node, std::uint16_t index, std::uint8_t subindex) noexcept {
@@ -133,13 +139,7 @@ CanFrame sdo_download_response(std::uint8_t node, std::uint16_t index, std::uint
 
 CanFrame sdo_upload_response(std::uint8_t node, std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
                              std::uint8_t size) noexcept {
-  if (size < 1) size = 1;
-  if (size > 4) size = 4;
-  CanFrame f = frame(kSdoTxBase + node, 8);
-  f.data[0] = expedited_command(0x40, size);
-  put_multiplexer(f, index, subindex);
-  put_u32(&f.data[4], value & mask_for(size));
-  return f;
+  return expedited_transfer(kSdoTxBase + node, 0x40, index, subindex, value, size);
 }
 
 CanFrame sdo_abort(std::uint8_t node, std::uint16_t index, std::uint8_t subindex, std::uint32_t code,
