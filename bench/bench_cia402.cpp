@@ -5,7 +5,7 @@
 #include <benchmark/benchmark.h>
 
 #include "freewrist/hal/cia402/canopen.hpp"
-#include "freewrist/hal/cia402/cia402_session.hpp"
+#include "freewrist/rt/cia402_session.hpp"
 #include "freewrist/hal/cia402/socketcan_transport.hpp"
 
 namespace freewrist {

@@ -7,7 +7,7 @@
 #include <thread>
 
 #include "freewrist/hal/cia402/cia402_backend.hpp"
-#include "freewrist/hal/cia402/drive_rig.hpp"
+#include "freewrist/sim/cia402_drive_rig.hpp"
 #include "freewrist/hal/cia402/in_process_bus.hpp"
 #include "freewrist/hal/cia402/socketcan_transport.hpp"
 #include "freewrist/sim/hand_guide.hpp"

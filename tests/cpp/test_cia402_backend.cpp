@@ -8,7 +8,7 @@
 #include <limits>
 #include <string>
 
-#include "freewrist/hal/cia402/cia402_session.hpp"
+#include "freewrist/rt/cia402_session.hpp"
 
 namespace freewrist {
 namespace {

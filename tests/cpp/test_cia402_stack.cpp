@@ -22,7 +22,7 @@
 
 #include <Eigen/Dense>
 
-#include "freewrist/hal/cia402/cia402_session.hpp"
+#include "freewrist/rt/cia402_session.hpp"
 #include "freewrist/rt/sim_session.hpp"
 
 namespace freewrist {

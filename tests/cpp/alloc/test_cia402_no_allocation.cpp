@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "alloc/alloc_counter.hpp"
-#include "freewrist/hal/cia402/cia402_session.hpp"
+#include "freewrist/rt/cia402_session.hpp"
 
 namespace freewrist {
 namespace {

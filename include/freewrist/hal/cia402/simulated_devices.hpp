@@ -2,7 +2,7 @@
 // 402 drive and a CiA 406 encoder, each with its NMT state machine, an
 // expedited SDO server that aborts on unknown objects, PDOs mapped through
 // 0x1600/0x1A00 (synchronous or event-driven), SYNC, heartbeat producer and
-// consumer, EMCY, and injectable faults. SimulatedDriveRig (drive_rig.hpp)
+// consumer, EMCY, and injectable faults. SimulatedDriveRig (sim/cia402_drive_rig.hpp)
 // puts them on an in-process bus around the simulated arm physics.
 //
 // Everything after construction is allocation-free and noexcept.

@@ -1,4 +1,4 @@
-#include "freewrist/hal/cia402/cia402_session.hpp"
+#include "freewrist/rt/cia402_session.hpp"
 
 #include <algorithm>
 #include <string>

@@ -1,4 +1,4 @@
-#include "freewrist/hal/cia402/drive_rig.hpp"
+#include "freewrist/sim/cia402_drive_rig.hpp"
 
 #include <cmath>
 

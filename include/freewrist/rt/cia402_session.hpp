@@ -9,7 +9,7 @@
 
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/hal/cia402/cia402_backend.hpp"
-#include "freewrist/hal/cia402/drive_rig.hpp"
+#include "freewrist/sim/cia402_drive_rig.hpp"
 #include "freewrist/hal/cia402/in_process_bus.hpp"
 #include "freewrist/rt/sim_session.hpp"
 
