@@ -1,11 +1,13 @@
 // Scenario files in C++: every built-in loads with its frame where the
 // nominal pose says, bad files are rejected naming the file, the field and the
-// reason (the same cases as tests/python/test_scenarios.py), and the built
+// reason (every case; Python checks one of each kind), and the built
 // environment behaves as the file says.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
+#include <stdexcept>
 #include <string>
 
 #include <Eigen/Eigenvalues>
@@ -22,23 +24,16 @@ namespace {
 
 const std::string kDataDir = std::string(FREEWRIST_SOURCE_DIR) + "/python/freewrist/scenarios/data";
 
-const char* kGood = R"(
-[scenario]
-name = "test"
-description = "a test canal"
-
-[[ring]]
-name = "introitus"
-position_m = [0.0, 0.0, 0.0]
-stiffness_n_m = [500.0, 0.0, 300.0]
-
-[[point_contact]]
-name = "cervix"
-position_m = [0.0, 0.05, 0.0]
-stiffness_n_m = [300.0, 300.0, 300.0]
-barrier_radius_m = 0.01
-barrier_stiffness_n_m = 2e4
-)";
+// The small valid scenario both test suites edit into bad ones.
+const std::string& good_text() {
+  static const std::string text = [] {
+    const std::string path = std::string(FREEWRIST_SOURCE_DIR) + "/tests/data/scenario_good.toml";
+    std::ifstream in(path);
+    if (!in) throw std::runtime_error("cannot read " + path);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }();
+  return text;
+}
 
 std::string replaced(std::string text, const std::string& from, const std::string& to) {
   const std::size_t at = text.find(from);
@@ -108,7 +103,7 @@ TEST(ScenarioFile, TrocarIsTheExactLeverArmForALongerProbe) {
 }
 
 TEST(ScenarioFile, DefaultsAreFilledIn) {
-  const ScenarioSpec s = parse_scenario(kGood, "good");
+  const ScenarioSpec s = parse_scenario(good_text(), "good");
   EXPECT_EQ(s.scenario.model, "tissue");
   EXPECT_FALSE(s.frame.has_value());
   EXPECT_FALSE(s.solver.has_value());
@@ -120,7 +115,7 @@ TEST(ScenarioFile, DefaultsAreFilledIn) {
   ASSERT_EQ(s.point_contacts.size(), 1u);
   EXPECT_EQ(s.point_contacts[0].barrier, "lateral");
   EXPECT_FALSE(s.point_contacts[0].arc_length_m.has_value());
-  const std::string with_solver = std::string(kGood) + "\n[solver]\nmax_iterations = 20\n";
+  const std::string with_solver = good_text() + "\n[solver]\nmax_iterations = 20\n";
   const ScenarioSpec t = parse_scenario(with_solver, "good");
   ASSERT_TRUE(t.solver.has_value());
   EXPECT_EQ(t.solver->max_iterations, 20);
@@ -134,7 +129,7 @@ struct BadCase {
 class ScenarioFileErrors : public ::testing::TestWithParam<int> {};
 
 std::vector<BadCase> bad_cases() {
-  const std::string g = kGood;
+  const std::string g = good_text();
   return {
       {replaced(g, "description = \"a test canal\"\n", ""), "scenario.description", "missing (required)"},
       {replaced(g, "stiffness_n_m = [500.0, 0.0, 300.0]\n", ""), "ring[0].stiffness_n_m", "missing"},

@@ -3,6 +3,7 @@ sits where the nominal pose says, bad files are rejected naming the file, the
 field and the reason, and a loaded scenario drives the simulated robot."""
 
 import importlib.resources
+from pathlib import Path
 import textwrap
 
 import numpy as np
@@ -92,23 +93,7 @@ def test_a_loaded_scenario_drives_the_simulated_robot():
 
 # ---------------------------------------------------------------- bad files
 
-GOOD = """
-[scenario]
-name = "test"
-description = "a test canal"
-
-[[ring]]
-name = "introitus"
-position_m = [0.0, 0.0, 0.0]
-stiffness_n_m = [500.0, 0.0, 300.0]
-
-[[point_contact]]
-name = "cervix"
-position_m = [0.0, 0.05, 0.0]
-stiffness_n_m = [300.0, 300.0, 300.0]
-barrier_radius_m = 0.01
-barrier_stiffness_n_m = 2e4
-"""
+GOOD = (Path(__file__).resolve().parents[1] / "data" / "scenario_good.toml").read_text(encoding="utf-8")
 
 
 def write(tmp_path, text, name="bad.toml"):
@@ -122,42 +107,15 @@ def test_the_good_file_loads(tmp_path):
     assert list(s.elements) == ["introitus", "cervix"]
 
 
+# One case of each kind: the C++ parser's full list is in
+# tests/cpp/test_scenario_file.cpp; here, that its ScenarioError reaches Python
+# whole (file, field, reason, a ValueError).
 @pytest.mark.parametrize("edit, field, reason", [
-    # missing fields
     (lambda t: t.replace('description = "a test canal"\n', ""), "scenario.description", "missing"),
-    (lambda t: t.replace('stiffness_n_m = [500.0, 0.0, 300.0]\n', ""), "ring[0].stiffness_n_m", "missing"),
-    (lambda t: t.replace('name = "cervix"\n', ""), "point_contact[0].name", "missing"),
-    (lambda t: t.replace("[scenario]", "[scenari]"), "scenari", "unknown key"),
-    # negative stiffness and other bad values
     (lambda t: t.replace("[500.0, 0.0, 300.0]", "[500.0, 0.0, -300.0]"), "ring[0].stiffness_n_m[2]", ">= 0"),
-    (lambda t: t.replace("barrier_stiffness_n_m = 2e4", "barrier_stiffness_n_m = -1.0"),
-     "point_contact[0].barrier_stiffness_n_m", ">= 0"),
-    (lambda t: t.replace("barrier_stiffness_n_m = 2e4", "barrier_stiffness_n_m = 0.0"),
-     "point_contact[0].barrier_stiffness_n_m", "> 0 when barrier_radius_m > 0"),
-    (lambda t: t.replace("position_m = [0.0, 0.0, 0.0]", "position_m = [0.0, 0.0]"), "ring[0].position_m",
-     "list of 3 numbers"),
-    (lambda t: t.replace("[500.0, 0.0, 300.0]", '"stiff"'), "ring[0].stiffness_n_m", "[k_x, k_y, k_z]"),
-    (lambda t: t.replace("[500.0, 0.0, 300.0]", "[[500.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 300.0]]"),
-     "ring[0].stiffness_n_m", "symmetric"),
-    (lambda t: t.replace("[500.0, 0.0, 300.0]", "[[500.0, 600.0, 0.0], [600.0, 10.0, 0.0], [0.0, 0.0, 300.0]]"),
-     "ring[0]", "positive semi-definite"),
-    (lambda t: t + "\n[ring.creep]\ntime_constant_s = 30.0\nfraction = 1.5\n", "ring[0].creep.fraction",
-     "<= 1"),
-    (lambda t: t.replace('name = "cervix"', 'name = "introitus"'), "point_contact[0].name", "duplicate"),
-    (lambda t: t + '\n[probe]\nmass_kg = 0.25\n', "probe.com_from_wrist_m", "missing"),
     (lambda t: t + '\n[probe]\nmass_kg = "heavy"\ncom_from_wrist_m = 0.1\n', "probe.mass_kg", "must be a number"),
-    (lambda t: t + '\n[probe]\nmass_kg = 0.25\ncom_from_wrist_m = 0.4\n', "probe", "probe length"),
-    (lambda t: t + '\n[solver]\nmax_iterations = 2.5\n', "solver.max_iterations", "integer"),
-    (lambda t: t.replace('description = "a test canal"', 'description = "x"\nmodel = "jelly"'), "scenario.model",
-     "one of"),
-    # unknown keys, at every level
     (lambda t: t.replace("barrier_radius_m = 0.01", "barier_radius_m = 0.01"), "point_contact[0].barier_radius_m",
      "unknown key"),
-    (lambda t: t + '\n[friction]\ncoulomb_n = 1.0\nviscous = 2.0\n', "friction.viscous", "unknown key"),
-    (lambda t: t.replace("[[ring]]", "[[rings]]"), "rings", "unknown key"),
-    # structure
-    (lambda t: t.replace('description = "a test canal"', 'description = "x"\nmodel = "free_space"'), "ring",
-     "not allowed when scenario.model = 'free_space'"),
     (lambda t: t.split("[[ring]]")[0], "ring", "at least one ring"),
     (lambda t: t.replace("[[ring]]", "[[ring]"), "(syntax)", ""),
 ])
