@@ -328,6 +328,42 @@ TEST(TissueEquilibrium, NotConvergedIsAStatusNeverASilentAnswer) {
   EXPECT_EQ(env.evaluate(nan, Eigen::Vector3d::Zero(), kAxisY, s), EnvironmentStatus::kInvalidInput);
 }
 
+/// An element that works for `good` calls of add_terms, then fails (as a
+/// Python element that raises).
+class FailingElement final : public TissueElement {
+ public:
+  explicit FailingElement(int good) : good_(good) {}
+  bool add_terms(const ProbePose&, ProbeTerms&) noexcept override { return calls_++ < good_; }
+  const char* name() const noexcept override { return "failing"; }
+  void fail_from_now() { good_ = calls_; }
+
+ private:
+  int good_, calls_ = 0;
+};
+
+TEST(TissueEquilibrium, AFailingElementHoldsTheLastGoodForceOverConsecutiveTicks) {
+  auto env = make_env();  // two rings: one alone would pivot the probe to zero force
+  env->add_ring(ring("outer", 0.17, lateral(500, 500)));
+  env->add_ring(ring("inner", 0.22, lateral(1000, 1000)));
+  auto failing = std::make_shared<FailingElement>(1 << 30);
+  env->add_element(failing);
+  const Eigen::Vector3d W(0.01, 0.0, 0.004);
+  EnvironmentSample s;
+  ASSERT_EQ(env->evaluate(0.0, W, kAxisY, s), EnvironmentStatus::kOk);
+  const Eigen::Vector3d good_force = s.O_force_on_wrist_n, good_axis = s.O_probe_axis;
+  ASSERT_GT(good_force.norm(), 0.1);  // a real force to hold
+  failing->fail_from_now();
+  for (int k = 1; k <= 3; ++k) {
+    ASSERT_EQ(env->evaluate(1e-3 * k, W, good_axis, s), EnvironmentStatus::kNotConverged) << k;
+    EXPECT_GE(env->last_equilibrium().failed_element, 0);
+    EXPECT_EQ(s.O_force_on_wrist_n, good_force) << "tick " << k;
+    EXPECT_EQ(s.O_probe_axis, good_axis);
+  }
+  env->reset();
+  ASSERT_EQ(env->evaluate(0.0, W, kAxisY, s), EnvironmentStatus::kNotConverged);
+  EXPECT_TRUE(s.O_force_on_wrist_n.isZero(0.0));  // nothing good since the reset: nothing to hold
+}
+
 TEST(TissueEquilibrium, LeavesASaddleAlongNegativeCurvature) {
   // The probe weight alone, the probe balanced straight up: a stationary
   // point with zero gradient that is a maximum. The solver must hang it down.

@@ -175,6 +175,7 @@ void TissueEnvironment::reset() noexcept {
   O_W_previous_.setZero();
   stick_m_ = 0.0;
   O_friction_force_.setZero();
+  O_held_tissue_force_.setZero();
   last_ = TissueEquilibrium();
 }
 
@@ -347,14 +348,13 @@ EnvironmentStatus TissueEnvironment::evaluate(double t_s, const Eigen::Vector3d&
   if (!std::isfinite(t_s) || !O_W.allFinite() || !O_axis_previous.allFinite() ||
       !(O_axis_previous.norm() > 1e-12))
     return EnvironmentStatus::kInvalidInput;
-  const Eigen::Vector3d O_force_previous = last_.O_force_on_wrist_n;
   advance(t_s);
   const EnvironmentStatus status = equilibrium(O_W, O_axis_previous, last_);
   if (status == EnvironmentStatus::kInvalidInput) return status;
   if (last_.failed_element >= 0) {
-    // An element could not be evaluated: hold the previous axis and force.
+    // An element could not be evaluated: hold the previous axis and the last good force.
     out.O_probe_axis = O_axis_previous.normalized();
-    out.O_force_on_wrist_n = O_force_previous + O_friction_force_;
+    out.O_force_on_wrist_n = O_held_tissue_force_ + O_friction_force_;
     return status;
   }
   ProbePose pose;
@@ -376,6 +376,7 @@ EnvironmentStatus TissueEnvironment::evaluate(double t_s, const Eigen::Vector3d&
   }
   O_W_previous_ = O_W;
   has_previous_wrist_ = true;
+  O_held_tissue_force_ = last_.O_force_on_wrist_n;
 
   out.O_probe_axis = last_.O_axis;
   out.O_force_on_wrist_n = last_.O_force_on_wrist_n + O_friction_force_;

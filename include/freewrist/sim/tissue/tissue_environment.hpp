@@ -160,6 +160,9 @@ class TissueEnvironment final : public WristEnvironment {
   Eigen::Vector3d O_W_previous_ = Eigen::Vector3d::Zero();
   double stick_m_ = 0.0;
   Eigen::Vector3d O_friction_force_ = Eigen::Vector3d::Zero();
+  // The tissue force of the last evaluate() whose elements all evaluated:
+  // what a failing element's ticks hold (last_ is overwritten by each solve).
+  Eigen::Vector3d O_held_tissue_force_ = Eigen::Vector3d::Zero();
   TissueEquilibrium last_;
 };
 
