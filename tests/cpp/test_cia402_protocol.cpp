@@ -72,6 +72,23 @@ TEST(Cia402SocketCan, FlagsExtendedRemoteAndError) {
   err.can_id = CAN_ERR_FLAG | CAN_ERR_CRTL;
   EXPECT_FALSE(is_bus_off_error(from_socketcan(err)));
   EXPECT_FALSE(is_bus_off_error(make(CAN_ERR_BUSOFF, {})));  // an ordinary frame with that id
+
+  // The latch: set by bus-off, held by anything else, cleared by the restart frame.
+  err.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
+  const CanFrame bus_off = from_socketcan(err);
+  err.can_id = CAN_ERR_FLAG | CAN_ERR_RESTARTED;
+  const CanFrame restarted = from_socketcan(err);
+  err.can_id = CAN_ERR_FLAG | CAN_ERR_CRTL;
+  const CanFrame controller = from_socketcan(err);
+  const CanFrame ordinary = make(CAN_ERR_RESTARTED, {});  // an ordinary frame with the restart bit's id
+  EXPECT_TRUE(bus_off_after(false, bus_off));
+  EXPECT_TRUE(bus_off_after(true, bus_off));
+  EXPECT_TRUE(bus_off_after(true, controller));
+  EXPECT_TRUE(bus_off_after(true, ordinary));
+  EXPECT_FALSE(bus_off_after(true, restarted));
+  EXPECT_FALSE(bus_off_after(false, restarted));
+  EXPECT_FALSE(bus_off_after(false, controller));
+  EXPECT_FALSE(bus_off_after(false, ordinary));
 }
 
 TEST(Cia402SocketCan, OpeningAMissingInterfaceIsAConfigErrorNamingIt) {

@@ -50,6 +50,12 @@ CanFrame from_socketcan(const struct can_frame& frame) noexcept {
 
 bool is_bus_off_error(const CanFrame& frame) noexcept { return frame.error() && (frame.id & CAN_ERR_BUSOFF) != 0; }
 
+bool bus_off_after(bool bus_off, const CanFrame& frame) noexcept {
+  if (is_bus_off_error(frame)) return true;
+  if (bus_off && frame.error() && (frame.id & CAN_ERR_RESTARTED) != 0) return false;
+  return bus_off;
+}
+
 namespace {
 
 [[noreturn]] void fail(const std::string& interface_name, const std::string& reason, int error) {
@@ -98,21 +104,24 @@ CanStatus SocketCanTransport::send(const CanFrame& frame) noexcept {
 }
 
 CanStatus SocketCanTransport::receive(CanFrame& frame) noexcept {
-  if (bus_off_) return CanStatus::kBusOff;
-  struct can_frame raw;
-  const ssize_t n = ::read(fd_, &raw, sizeof(raw));
-  if (n < 0) return (errno == EAGAIN || errno == EWOULDBLOCK) ? CanStatus::kEmpty : CanStatus::kError;
-  if (n != static_cast<ssize_t>(sizeof(raw))) return CanStatus::kError;
-  frame = from_socketcan(raw);
-  if (is_bus_off_error(frame)) {
-    bus_off_ = true;
-    return CanStatus::kBusOff;
+  // While bus-off, read on (and drop) until the restart frame or an empty queue.
+  for (;;) {
+    struct can_frame raw;
+    const ssize_t n = ::read(fd_, &raw, sizeof(raw));
+    if (n < 0) {
+      if (errno != EAGAIN && errno != EWOULDBLOCK) return CanStatus::kError;
+      return bus_off_ ? CanStatus::kBusOff : CanStatus::kEmpty;
+    }
+    if (n != static_cast<ssize_t>(sizeof(raw))) return CanStatus::kError;
+    frame = from_socketcan(raw);
+    const bool was_bus_off = bus_off_;
+    bus_off_ = bus_off_after(bus_off_, frame);
+    if (bus_off_ && !was_bus_off) return CanStatus::kBusOff;
+    if (!was_bus_off) return CanStatus::kOk;
   }
-  return CanStatus::kOk;
 }
 
 CanStatus SocketCanTransport::wait_readable(double timeout_s) noexcept {
-  if (bus_off_) return CanStatus::kBusOff;
   struct pollfd p;
   p.fd = fd_;
   p.events = POLLIN;

@@ -21,6 +21,10 @@ struct can_frame to_socketcan(const CanFrame& frame) noexcept;
 CanFrame from_socketcan(const struct can_frame& frame) noexcept;
 /// True when an error frame reports that the controller went bus-off.
 bool is_bus_off_error(const CanFrame& frame) noexcept;
+/// The bus-off latch after receiving `frame`: set by a bus-off error frame,
+/// cleared by the error frame the kernel sends when it restarts the
+/// controller (ip link set can0 type can restart-ms 100, or a manual restart).
+bool bus_off_after(bool bus_off, const CanFrame& frame) noexcept;
 
 class SocketCanTransport final : public CanTransport {
  public:
@@ -34,8 +38,9 @@ class SocketCanTransport final : public CanTransport {
   CanStatus wait_readable(double timeout_s) noexcept override;
   const char* name() const noexcept override { return interface_.c_str(); }
 
-  /// Clears the latched bus-off after the kernel restarted the controller
-  /// (ip link set can0 type can restart-ms 100, or a manual restart).
+  /// While bus-off, receive() keeps reading the socket and clears the latch on
+  /// the controller's restart frame (bus_off_after), so that recover() can
+  /// reconfigure the nodes. clear_bus_off() forces it (tests, tools).
   void clear_bus_off() noexcept { bus_off_ = false; }
   bool bus_off() const noexcept { return bus_off_; }
 
