@@ -196,7 +196,7 @@ void BM_TickKinematics_OnePass(benchmark::State& state) {
   }
 }
 void BM_TickKinematics_FourCalls(benchmark::State& state) {
-  // What Supervisor::update_kinematics does today: W, T, J_W, g in four passes.
+  // The four separate calls (what Supervisor::update_kinematics made before it used kinematics()).
   Kinematics kin{ApolloModel{}};
   Vector6d q = NominalPose::joints_rad();
   for (auto _ : state) {

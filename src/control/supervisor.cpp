@@ -95,12 +95,11 @@ bool Supervisor::state_is_finite() const noexcept {
 void Supervisor::update_kinematics() noexcept {
   record_.q_active = state_.q_active;
   record_.q_passive = state_.q_passive;
-  record_.O_W = kinematics_.wrist_position(state_.q_active);
   Vector6d joints;
   joints << state_.q_active, state_.q_passive;
-  record_.O_T = kinematics_.tip_position(joints);
-  J_W_ = kinematics_.wrist_jacobian(state_.q_active);
-  tau_gravity_ = kinematics_.gravity_torque(state_.q_active);
+  kinematics_.kinematics(joints, arm_);  // W, T, J_W and g(q) from one forward pass
+  record_.O_W = arm_.O_W;
+  record_.O_T = arm_.O_T;
 }
 
 void Supervisor::capture_lock() noexcept {
@@ -131,9 +130,9 @@ CommandStatus Supervisor::enable(double t_s) {
     workspace_ = TargetingWorkspace::around_probe(record_.O_W, record_.O_T, NominalPose::kWristToOrificeM, 0.0);
   // Preload the motors with gravity before the brakes open, so the rate
   // limiter does not start from zero and let the arm sag.
-  safety_.reset(tau_gravity_);
+  safety_.reset(arm_.gravity_torque);
   JointCommand preload;
-  preload.tau_active = tau_gravity_.cwiseMax(-safety_.torque_limit()).cwiseMin(safety_.torque_limit());
+  preload.tau_active = arm_.gravity_torque.cwiseMax(-safety_.torque_limit()).cwiseMin(safety_.torque_limit());
   if (backend_.write(t_s, preload) != HalStatus::kOk || backend_.set_brakes(false) != HalStatus::kOk) {
     backend_.set_brakes(true);
     backend_.deactivate();
@@ -245,7 +244,7 @@ void Supervisor::write_safe_output(double t_s, double dt_s, bool state_fresh) no
   } else {
     if (++brake_wait_ticks_ > config_.monitor.brake_engage_timeout_ticks) brake_failure_ = true;
     // Gravity of the last trusted reading; damping only on a fresh one.
-    record_.tau_requested = tau_gravity_;
+    record_.tau_requested = arm_.gravity_torque;
     if (state_fresh) record_.tau_requested -= config_.monitor.brake_wait_damping_nm_s_rad * record_.qd_filtered;
     if (safety_.filter(record_.tau_requested, dt_s > 0.0 ? dt_s : config_.period_s, tau) ==
         SafetyFilterStatus::kNonFinite)
@@ -534,7 +533,7 @@ TickStatus Supervisor::tick(double t_s) noexcept {
 
   t_last_ = t_s;
   has_last_t_ = true;
-  const Eigen::Vector3d O_v_W = J_W_ * record_.qd_filtered;
+  const Eigen::Vector3d O_v_W = arm_.wrist_jacobian * record_.qd_filtered;
   run_estimator();
 
   Eigen::Vector3d O_force = Eigen::Vector3d::Zero();
@@ -566,7 +565,7 @@ TickStatus Supervisor::tick(double t_s) noexcept {
       !((record_.O_W_setpoint - record_.O_W).norm() <= config_.monitor.following_error_limit_m))
     latch_fault(FaultCause::kFollowingError);
   record_.O_force_at_W = O_force;
-  record_.tau_requested = tau_gravity_ + J_W_.transpose() * O_force;
+  record_.tau_requested = arm_.gravity_torque + arm_.wrist_jacobian.transpose() * O_force;
 
   TickStatus status = TickStatus::kOk;
   if (mode_ != Mode::kFault) {

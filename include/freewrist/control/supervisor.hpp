@@ -98,7 +98,6 @@ class Supervisor {
   const TickRecord& last_tick() const noexcept { return record_; }
   const JointState& last_state() const noexcept { return state_; }
   const ControllerConfig& config() const noexcept { return config_; }
-  Kinematics& kinematics() noexcept { return kinematics_; }
   const WristImpedanceLaw& impedance() const noexcept { return impedance_; }
   const SetpointGenerator& setpoint() const noexcept { return setpoint_; }
   std::uint64_t tick_count() const noexcept { return tick_count_; }
@@ -131,8 +130,7 @@ class Supervisor {
   FaultCause fault_ = FaultCause::kNone;
   JointState state_;
   TickRecord record_;
-  Eigen::Matrix3d J_W_ = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d tau_gravity_ = Eigen::Vector3d::Zero();
+  ArmKinematics arm_;  // this tick's W, T, J_W and g(q)
   Eigen::Vector3d O_W_locked_ = Eigen::Vector3d::Zero();
   // estimation
   JacobianEstimator* estimator_ = nullptr;
