@@ -34,6 +34,8 @@ void SimBackendConfig::validate() const {
 SimBackend::SimBackend(const SimBackendConfig& config, std::shared_ptr<WristEnvironment> environment)
     : config_(config), plant_(config.plant_model), noise_rng_(config.noise_seed), noise_(0.0, 1.0) {
   config_.validate();
+  for (int j = 0; j < kNumJoints; ++j)
+    encoder_resolution_rad_[static_cast<std::size_t>(j)] = config_.plant_model.encoder_resolution_rad(j);
   if (!environment) {
     Kinematics& k = plant_;
     environment = std::make_shared<FreeSpaceEnvironment>(k.probe_axis(config_.initial_joints_rad));
@@ -183,7 +185,7 @@ void SimBackend::integrate_step(double h) noexcept {
 }
 
 double SimBackend::measure(double angle, int joint_index) noexcept {
-  const double resolution = config_.plant_model.encoder_resolution_rad(joint_index);
+  const double resolution = encoder_resolution_rad_[static_cast<std::size_t>(joint_index)];
   double counts = angle / resolution;
   if (config_.encoder_noise_std_counts > 0.0) counts += config_.encoder_noise_std_counts * noise_(noise_rng_);
   if (config_.quantize_encoders) counts = std::round(counts);

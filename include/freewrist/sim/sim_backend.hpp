@@ -120,6 +120,7 @@ class SimBackend final : public JointBackend {
   Eigen::Vector3d q_measured_previous_ = Eigen::Vector3d::Zero();
   double t_measured_previous_ = 0.0;
   bool has_previous_measure_ = false;
+  std::array<double, kNumJoints> encoder_resolution_rad_{};  // from the plant model, at construction
   std::mt19937_64 noise_rng_;
   std::normal_distribution<double> noise_;
   std::uint64_t environment_failures_ = 0;
