@@ -94,12 +94,19 @@ TEST(FlightRecorder, KeepsTheLastTicksInOrderAndFreezesOnce) {
   EXPECT_DOUBLE_EQ(recorder.at(0).t_s, 3.0);
   EXPECT_DOUBLE_EQ(recorder.at(3).t_s, 6.0);
   recorder.freeze();
-  r.t_s = 7;
-  recorder.push(r);
+  ASSERT_EQ(recorder.dump_size(), 4u);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(recorder.dump_at(i).t_s, 3.0 + i);  // oldest first
+  EXPECT_EQ(recorder.size(), 0u);  // the live ring starts again
+  for (int k = 7; k <= 12; ++k) {
+    r.t_s = k;
+    recorder.push(r);
+  }
   recorder.freeze();  // a second freeze keeps the first fault's context
   EXPECT_EQ(recorder.dump_size(), 4u);
-  EXPECT_DOUBLE_EQ(recorder.dump_at(3).t_s, 6.0);
-  EXPECT_DOUBLE_EQ(recorder.at(3).t_s, 7.0);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(recorder.dump_at(i).t_s, 3.0 + i);
+  ASSERT_EQ(recorder.size(), 4u);
+  EXPECT_DOUBLE_EQ(recorder.at(0).t_s, 9.0);
+  EXPECT_DOUBLE_EQ(recorder.at(3).t_s, 12.0);
   recorder.clear_dump();
   EXPECT_FALSE(recorder.has_dump());
   EXPECT_THROW(FlightRecorder(0), ConfigError);
@@ -131,47 +138,56 @@ TEST(FlightRecorder, ColumnsHoldEveryFieldOfEveryRecordOldestFirst) {
     recorder.push(r);
     if (k == 4) recorder.freeze();
   }
-  const TickRecords live = recorder.columns(false);
-  ASSERT_EQ(live.size(), 3);
-  for (Eigen::Index i = 0; i < 3; ++i) {
-    const TickRecord& r = recorder.at(static_cast<std::size_t>(i));
-    EXPECT_DOUBLE_EQ(live.t_s(i), r.t_s);
-    EXPECT_EQ(live.mode(i), static_cast<int>(r.mode));
-    EXPECT_EQ(live.fault(i), static_cast<int>(r.fault));
-    EXPECT_EQ(live.status(i), static_cast<int>(r.status));
-    EXPECT_EQ(live.move(i), static_cast<int>(r.move));
-    EXPECT_EQ(live.estimator_fallback(i), r.estimator_fallback ? 1 : 0);
-    EXPECT_EQ(live.brakes_engaged(i), 0);
-    EXPECT_EQ(live.brake_failure(i), r.brake_failure ? 1 : 0);
-    EXPECT_EQ(Eigen::Vector3d(live.q_active.row(i)), r.q_active);
-    EXPECT_EQ(Eigen::Vector3d(live.qd_filtered.row(i)), r.qd_filtered);
-    EXPECT_EQ(Eigen::Vector3d(live.q_passive.row(i)), r.q_passive);
-    EXPECT_EQ(Eigen::Vector3d(live.O_W.row(i)), r.O_W);
-    EXPECT_EQ(Eigen::Vector3d(live.O_T.row(i)), r.O_T);
-    EXPECT_EQ(Eigen::Vector3d(live.O_W_setpoint.row(i)), r.O_W_setpoint);
-    EXPECT_EQ(Eigen::Vector3d(live.O_T_setpoint.row(i)), r.O_T_setpoint);
-    EXPECT_EQ(Eigen::Vector3d(live.O_force_at_W.row(i)), r.O_force_at_W);
-    EXPECT_EQ(Eigen::Vector3d(live.tau_requested.row(i)), r.tau_requested);
-    EXPECT_EQ(Eigen::Vector3d(live.tau_command.row(i)), r.tau_command);
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) EXPECT_EQ(live.I_J(i, 3 * a + b), r.I_J(a, b));
+  // Frozen at k = 4: the dump holds ticks 2-4, the live ring tick 5 only.
+  for (const bool dumped : {true, false}) {
+    const TickRecords c = recorder.columns(dumped);
+    const std::size_t n = dumped ? recorder.dump_size() : recorder.size();
+    ASSERT_EQ(c.size(), static_cast<Eigen::Index>(n));
+    for (Eigen::Index i = 0; i < c.size(); ++i) {
+      const TickRecord& r = dumped ? recorder.dump_at(static_cast<std::size_t>(i)) : recorder.at(static_cast<std::size_t>(i));
+      EXPECT_DOUBLE_EQ(c.t_s(i), r.t_s);
+      EXPECT_EQ(c.mode(i), static_cast<int>(r.mode));
+      EXPECT_EQ(c.fault(i), static_cast<int>(r.fault));
+      EXPECT_EQ(c.status(i), static_cast<int>(r.status));
+      EXPECT_EQ(c.move(i), static_cast<int>(r.move));
+      EXPECT_EQ(c.estimator_fallback(i), r.estimator_fallback ? 1 : 0);
+      EXPECT_EQ(c.brakes_engaged(i), 0);
+      EXPECT_EQ(c.brake_failure(i), r.brake_failure ? 1 : 0);
+      EXPECT_EQ(Eigen::Vector3d(c.q_active.row(i)), r.q_active);
+      EXPECT_EQ(Eigen::Vector3d(c.qd_filtered.row(i)), r.qd_filtered);
+      EXPECT_EQ(Eigen::Vector3d(c.q_passive.row(i)), r.q_passive);
+      EXPECT_EQ(Eigen::Vector3d(c.O_W.row(i)), r.O_W);
+      EXPECT_EQ(Eigen::Vector3d(c.O_T.row(i)), r.O_T);
+      EXPECT_EQ(Eigen::Vector3d(c.O_W_setpoint.row(i)), r.O_W_setpoint);
+      EXPECT_EQ(Eigen::Vector3d(c.O_T_setpoint.row(i)), r.O_T_setpoint);
+      EXPECT_EQ(Eigen::Vector3d(c.O_force_at_W.row(i)), r.O_force_at_W);
+      EXPECT_EQ(Eigen::Vector3d(c.tau_requested.row(i)), r.tau_requested);
+      EXPECT_EQ(Eigen::Vector3d(c.tau_command.row(i)), r.tau_command);
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) EXPECT_EQ(c.I_J(i, 3 * a + b), r.I_J(a, b));
+    }
   }
-  EXPECT_DOUBLE_EQ(live.t_s(0), 0.003);
+  const TickRecords live = recorder.columns(false);
+  ASSERT_EQ(live.size(), 1);
+  EXPECT_DOUBLE_EQ(live.t_s(0), 0.005);
+  EXPECT_EQ(live.brake_failure(0), 1);
   const TickRecords dump = recorder.columns(true);
   ASSERT_EQ(dump.size(), 3);
   EXPECT_DOUBLE_EQ(dump.t_s(0), 0.002);
   EXPECT_DOUBLE_EQ(dump.t_s(2), 0.004);
   EXPECT_EQ(dump.I_J(2, 8), 4.0);
+  EXPECT_EQ(dump.estimator_fallback(0), 1);
+  EXPECT_EQ(dump.q_active(1, 2), 9.0);
   recorder.clear_dump();
   EXPECT_EQ(recorder.columns(true).size(), 0);
 
-  TickRecords shorter = live;
+  TickRecords shorter = dump;
   shorter.truncate(2);
   EXPECT_EQ(shorter.size(), 2);
   EXPECT_EQ(shorter.I_J.rows(), 2);
   EXPECT_EQ(shorter.tau_command.rows(), 2);
   EXPECT_EQ(shorter.brake_failure.size(), 2);
-  EXPECT_DOUBLE_EQ(shorter.t_s(1), live.t_s(1));
+  EXPECT_DOUBLE_EQ(shorter.t_s(1), dump.t_s(1));
 }
 
 }  // namespace

@@ -18,8 +18,9 @@ class FlightRecorder {
   explicit FlightRecorder(std::size_t capacity = 2000);
 
   void push(const TickRecord& record) noexcept;
-  /// Copies the ring, oldest first, into the dump (once per fault: a frozen
-  /// dump is kept until clear_dump(), so the first fault's context survives).
+  /// Makes the ring's contents the dump, in O(1) (once per fault: a frozen
+  /// dump is kept until clear_dump(), so the first fault's context survives);
+  /// the live ring then starts again, empty.
   void freeze() noexcept;
   void clear_dump() noexcept { dump_size_ = 0; }
 
@@ -27,12 +28,11 @@ class FlightRecorder {
   /// Records in the ring now, oldest first.
   std::size_t size() const noexcept { return count_ < ring_.size() ? count_ : ring_.size(); }
   const TickRecord& at(std::size_t i) const noexcept;
-  /// Ticks pushed since construction.
-  std::uint64_t pushed() const noexcept { return count_; }
 
   bool has_dump() const noexcept { return dump_size_ > 0; }
   std::size_t dump_size() const noexcept { return dump_size_; }
-  const TickRecord& dump_at(std::size_t i) const noexcept { return dump_[i]; }
+  /// Record i of the dump, oldest first (i < dump_size()).
+  const TickRecord& dump_at(std::size_t i) const noexcept;
 
   /// In columns, oldest first: the dump (dump = true) or the ring as it is now.
   /// Allocates: for the owner of the loop, after the fact.
@@ -44,6 +44,7 @@ class FlightRecorder {
   std::size_t next_ = 0;
   std::uint64_t count_ = 0;
   std::size_t dump_size_ = 0;
+  std::size_t dump_oldest_ = 0;  // index of the dump's oldest record in dump_
 };
 
 }  // namespace freewrist
