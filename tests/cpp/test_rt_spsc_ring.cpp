@@ -99,5 +99,45 @@ TEST(SpscRing, TwoThreadsNeverTearLoseOrReorderRecords) {
   EXPECT_EQ(ring.popped(), accepted);
 }
 
+TEST(SpscRing, EveryRecordCrossesBetweenThreadsWhenTheProducerRetries) {
+  // The producer retries a full ring, so all records pass through the ring
+  // while both threads run: each must arrive once, whole, in order.
+  SpscRing<Record> ring(64);
+  constexpr std::uint64_t kRecords = 200000;
+  std::uint64_t received = 0, torn = 0, not_next = 0;
+  std::thread consumer([&] {
+    Record r;
+    std::uint64_t last = 0;
+    while (received < kRecords) {
+      if (!ring.try_pop(r)) {
+        std::this_thread::yield();
+        continue;
+      }
+      for (double v : r.payload)
+        if (v != static_cast<double>(r.sequence)) ++torn;
+      if (r.sequence != last + 1) ++not_next;
+      last = r.sequence;
+      ++received;
+    }
+  });
+  std::uint64_t full = 0;
+  for (std::uint64_t k = 1; k <= kRecords; ++k) {
+    Record r;
+    r.sequence = k;
+    r.payload.fill(static_cast<double>(k));
+    while (!ring.try_push(r)) {
+      ++full;
+      std::this_thread::yield();
+    }
+  }
+  consumer.join();
+  EXPECT_EQ(received, kRecords);
+  EXPECT_EQ(torn, 0u);
+  EXPECT_EQ(not_next, 0u);  // none lost, duplicated or reordered
+  EXPECT_EQ(ring.popped(), kRecords);
+  EXPECT_EQ(ring.dropped(), full);  // a refused push is counted, and only that
+  EXPECT_TRUE(ring.empty());
+}
+
 }  // namespace
 }  // namespace freewrist
