@@ -116,14 +116,9 @@ EstimatorStatus FulcrumEstimator::measure(const Eigen::Vector3d& W, const Eigen:
   const Eigen::LLT<Eigen::Matrix3d> llt(A);
   if (llt.info() != Eigen::Success) return finish(EstimatorStatus::kSkipped);
   const Eigen::Vector3d pivot = llt.solve(b);
-  const Eigen::Vector3d axis = T - W;
-  const double L = axis.norm();
-  const Eigen::Vector3d u = axis / L;
-  const double d = u.dot(pivot - W);
+  const double d = (T - W).normalized().dot(pivot - W);
   if (!(d > 0.0) || !pivot.allFinite()) return finish(EstimatorStatus::kReverted);  // not in front of W
-  const Eigen::Matrix3d uu = u * u.transpose();
-  const Eigen::Matrix3d candidate = uu + (1.0 - L / d) * (Eigen::Matrix3d::Identity() - uu);
-  const EstimatorStatus status = commit(candidate);
+  const EstimatorStatus status = commit(lever_arm_jacobian(W, T, pivot));
   if (status == EstimatorStatus::kUpdated) {
     pivot_ = pivot;
     has_pivot_ = true;
