@@ -116,13 +116,16 @@ const Eigen::Vector3d& VelocityEstimator::update_rate(const Eigen::Vector3d& qd)
 Eigen::Vector3d WristImpedanceLaw::force(const Eigen::Vector3d& O_W_setpoint, const Eigen::Vector3d& O_v_W_setpoint,
                                          const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_v_W, double dt_s,
                                          bool integrate) noexcept {
-  const Eigen::Vector3d error = O_W_setpoint - O_W;
+  return force_from_error(O_W_setpoint - O_W, O_v_W_setpoint - O_v_W, dt_s, integrate);
+}
+
+Eigen::Vector3d WristImpedanceLaw::force_from_error(const Eigen::Vector3d& error, const Eigen::Vector3d& velocity_error,
+                                                    double dt_s, bool integrate) noexcept {
   if (integrate && gains_.integral_gain_n_m_s > 0.0) {
     const double bound = gains_.integral_force_limit_n / gains_.integral_gain_n_m_s;
     integral_ = (integral_ + error * dt_s).cwiseMax(-bound).cwiseMin(bound);
   }
-  return gains_.stiffness_n_m * error + gains_.integral_gain_n_m_s * integral_ +
-         gains_.damping_n_s_m * (O_v_W_setpoint - O_v_W);
+  return gains_.stiffness_n_m * error + gains_.integral_gain_n_m_s * integral_ + gains_.damping_n_s_m * velocity_error;
 }
 
 // ------------------------------------------------------------------ safety filter

@@ -85,6 +85,7 @@ Supervisor::Supervisor(JointBackend& backend, const ApolloModel& controller_mode
       safety_(motor_torque_limits(kinematics_.model(), config_.torque_limit_scale), config_.torque_rate_limit_nm_s),
       setpoint_(config_.adjustment),
       tip_setpoint_(config_.targeting.tip_setpoint),
+      tip_law_(config_.targeting.closed_loop),
       recorder_(static_cast<std::size_t>(config_.flight_recorder_ticks)) {}
 
 bool Supervisor::state_is_finite() const noexcept {
@@ -374,7 +375,7 @@ CommandStatus Supervisor::start_tip_move(const TipMoveRequest& request) {
   if (request.law == TipLaw::kOpenLoop) setpoint_.set_goal(move_.O_W_goal);
   tip_setpoint_.reset(record_.O_T);
   tip_setpoint_.set_goal(request.O_T_target);
-  tip_integral_.setZero();
+  tip_law_.reset();
   dwell_s_ = 0.0;
   within_half_mm_ = false;
   return CommandStatus::kAccepted;
@@ -424,15 +425,10 @@ void Supervisor::update_move(double t_s, double dt_s) noexcept {
 
 Eigen::Vector3d Supervisor::closed_loop_force(double dt_s, const Eigen::Vector3d& O_v_W, bool integrate) noexcept {
   // Eq. 18: the tip error mapped to W by J^-1, PI on it, damping on the velocity error.
-  const WristImpedanceGains& g = config_.targeting.closed_loop;
   const Eigen::Vector3d e_W = O_J_inverse_ * (record_.O_T_setpoint - record_.O_T);
-  if (integrate && g.integral_gain_n_m_s > 0.0) {
-    const double bound = g.integral_force_limit_n / g.integral_gain_n_m_s;
-    tip_integral_ = (tip_integral_ + e_W * dt_s).cwiseMax(-bound).cwiseMin(bound);
-  }
   const Eigen::Vector3d O_v_W_desired = O_J_inverse_ * tip_setpoint_.velocity();
   record_.O_W_setpoint = record_.O_W + e_W;
-  return g.stiffness_n_m * e_W + g.integral_gain_n_m_s * tip_integral_ + g.damping_n_s_m * (O_v_W_desired - O_v_W);
+  return tip_law_.force_from_error(e_W, O_v_W_desired - O_v_W, dt_s, integrate);
 }
 
 FaultCause Supervisor::check_readings(double dt_s) const noexcept {

@@ -44,6 +44,10 @@ class WristImpedanceLaw {
   Eigen::Vector3d force(const Eigen::Vector3d& O_W_setpoint, const Eigen::Vector3d& O_v_W_setpoint,
                         const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_v_W, double dt_s,
                         bool integrate) noexcept;
+  /// The same law given the position error e and the velocity error
+  /// (v_setpoint - v_W) directly (the closed loop at T maps them from the tip).
+  Eigen::Vector3d force_from_error(const Eigen::Vector3d& error, const Eigen::Vector3d& velocity_error, double dt_s,
+                                   bool integrate) noexcept;
   const Eigen::Vector3d& integral() const noexcept { return integral_; }
   const WristImpedanceGains& gains() const noexcept { return gains_; }
 

@@ -158,7 +158,7 @@ class Supervisor {
   TipMoveRequest move_request_;
   MoveResult move_;
   SetpointGenerator tip_setpoint_;
-  Eigen::Vector3d tip_integral_ = Eigen::Vector3d::Zero();
+  WristImpedanceLaw tip_law_;  // Eq. 18's PI + damping, on the tip error mapped to W
   double dwell_s_ = 0.0;
   bool within_half_mm_ = false;
   WorkspaceCheck last_workspace_check_ = WorkspaceCheck::kInside;
