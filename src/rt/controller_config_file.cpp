@@ -53,17 +53,12 @@ class Fields {
   bool required_;
 };
 
-Table table_or_missing(const Reader& r, const Table& parent, const std::string& path, const std::string& key,
-                       bool required, const std::vector<std::string>& keys) {
-  return r.sub_table(parent, path, key, required, keys);
-}
-
 void read_gains(const Reader& r, const Table& parent, const std::string& path, const std::string& key,
                 WristImpedanceGains& g, bool required) {
   const std::string p = Reader::join(path, key);
   Fields f(r,
-           table_or_missing(r, parent, path, key, required,
-                            {"stiffness_n_m", "integral_gain_n_m_s", "damping_n_s_m", "integral_force_limit_n"}),
+           r.sub_table(parent, path, key, required,
+                       {"stiffness_n_m", "integral_gain_n_m_s", "damping_n_s_m", "integral_force_limit_n"}),
            p, required);
   f.number("stiffness_n_m", g.stiffness_n_m);
   f.number("integral_gain_n_m_s", g.integral_gain_n_m_s);
@@ -73,7 +68,7 @@ void read_gains(const Reader& r, const Table& parent, const std::string& path, c
 
 void read_limits(const Reader& r, const Table& parent, const std::string& path, const std::string& key,
                  SetpointLimits& l, bool required) {
-  Fields f(r, table_or_missing(r, parent, path, key, required, {"max_speed_m_s", "max_acceleration_m_s2"}),
+  Fields f(r, r.sub_table(parent, path, key, required, {"max_speed_m_s", "max_acceleration_m_s2"}),
            Reader::join(path, key), required);
   f.number("max_speed_m_s", l.max_speed_m_s);
   f.number("max_acceleration_m_s2", l.max_acceleration_m_s2);

@@ -6,23 +6,12 @@
 
 namespace freewrist {
 
-void RtLogRecord::set(double t, double t_wake, double latency, double compute, const TickRecord& tick) noexcept {
+void RtLogRecord::set(double t, double t_wake, double latency, double compute, const TickRecord& record) noexcept {
   t_s = t;
   t_wake_s = t_wake;
   latency_us = latency;
   compute_us = compute;
-  mode = tick.mode;
-  fault = tick.fault;
-  status = tick.status;
-  move = tick.move;
-  fallback = tick.estimator_fallback;
-  O_W = tick.O_W;
-  O_T = tick.O_T;
-  O_W_setpoint = tick.O_W_setpoint;
-  q_active = tick.q_active;
-  q_passive = tick.q_passive;
-  tau_command = tick.tau_command;
-  I_J = tick.I_J;
+  tick = record;
 }
 
 const char* rt_log_header() noexcept {
@@ -33,17 +22,18 @@ const char* rt_log_header() noexcept {
 
 int format_rt_log_row(const RtLogRecord& r, char* buffer, int size) noexcept {
   if (size <= 0) return 0;
-  const Eigen::Matrix3d& J = r.I_J;
+  const TickRecord& k = r.tick;
+  const Eigen::Matrix3d& J = k.I_J;
   const int n = std::snprintf(
       buffer, static_cast<std::size_t>(size),
       "%.6f,%.6f,%.1f,%.2f,%s,%s,%s,%s,%d,"
       "%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,"
       "%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,"
       "%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g",
-      r.t_s, r.t_wake_s, r.latency_us, r.compute_us, to_string(r.mode), to_string(r.fault), to_string(r.status),
-      to_string(r.move), r.fallback ? 1 : 0, r.O_W.x(), r.O_W.y(), r.O_W.z(), r.O_T.x(), r.O_T.y(), r.O_T.z(),
-      r.O_W_setpoint.x(), r.O_W_setpoint.y(), r.O_W_setpoint.z(), r.q_active(0), r.q_active(1), r.q_active(2),
-      r.q_passive(0), r.q_passive(1), r.q_passive(2), r.tau_command(0), r.tau_command(1), r.tau_command(2), J(0, 0),
+      r.t_s, r.t_wake_s, r.latency_us, r.compute_us, to_string(k.mode), to_string(k.fault), to_string(k.status),
+      to_string(k.move), k.estimator_fallback ? 1 : 0, k.O_W.x(), k.O_W.y(), k.O_W.z(), k.O_T.x(), k.O_T.y(), k.O_T.z(),
+      k.O_W_setpoint.x(), k.O_W_setpoint.y(), k.O_W_setpoint.z(), k.q_active(0), k.q_active(1), k.q_active(2),
+      k.q_passive(0), k.q_passive(1), k.q_passive(2), k.tau_command(0), k.tau_command(1), k.tau_command(2), J(0, 0),
       J(0, 1), J(0, 2), J(1, 0), J(1, 1), J(1, 2), J(2, 0), J(2, 1), J(2, 2));
   return n < 0 ? 0 : (n >= size ? size - 1 : n);
 }
@@ -106,7 +96,6 @@ std::size_t LogWriter::drain() {
   RtEvent event;
   while (events_.try_pop(event)) {
     if (console_) std::fprintf(console_, "%s\n", format_rt_event(event).c_str());
-    ++events_written_;
     ++handled;
   }
   if (console_ && handled) std::fflush(console_);

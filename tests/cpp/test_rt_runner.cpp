@@ -73,8 +73,8 @@ TEST(RtLog, EveryRowHasTheHeadersColumnsAndReplaysColumnsAreThere) {
     EXPECT_NE(header.find(column), std::string::npos) << column;
   RtLogRecord r;
   r.t_s = 1.23;
-  r.O_W = Eigen::Vector3d(0.1, -0.2, 0.3);
-  r.mode = Mode::kFree;
+  r.tick.O_W = Eigen::Vector3d(0.1, -0.2, 0.3);
+  r.tick.mode = Mode::kFree;
   char row[1024];
   const int n = format_rt_log_row(r, row, sizeof row);
   ASSERT_GT(n, 0);

@@ -31,24 +31,13 @@
 namespace freewrist {
 
 struct RtLogRecord {
-  double t_s = 0.0;
-  double t_wake_s = 0.0;
-  double latency_us = 0.0;
-  double compute_us = 0.0;
-  Mode mode = Mode::kDisabled;
-  FaultCause fault = FaultCause::kNone;
-  TickStatus status = TickStatus::kDisabled;
-  MoveOutcome move = MoveOutcome::kNone;
-  bool fallback = false;
-  Eigen::Vector3d O_W = Eigen::Vector3d::Zero();
-  Eigen::Vector3d O_T = Eigen::Vector3d::Zero();
-  Eigen::Vector3d O_W_setpoint = Eigen::Vector3d::Zero();
-  Eigen::Vector3d q_active = Eigen::Vector3d::Zero();
-  Eigen::Vector3d q_passive = Eigen::Vector3d::Zero();
-  Eigen::Vector3d tau_command = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d I_J = Eigen::Matrix3d::Identity();
+  double t_s = 0.0;         // the tick's scheduled time (the log's t)
+  double t_wake_s = 0.0;    // when the loop woke for it
+  double latency_us = 0.0;  // t_wake - t
+  double compute_us = 0.0;  // the tick's own duration
+  TickRecord tick;          // what the supervisor saw and did (the columns after `fallback`)
 
-  /// Fills the fields from a tick (no allocation).
+  /// Fills the record from a tick (a copy: no allocation).
   void set(double t, double t_wake, double latency_us, double compute_us, const TickRecord& tick) noexcept;
 };
 
@@ -94,7 +83,6 @@ class LogWriter {
   std::size_t drain();
 
   std::uint64_t records_written() const noexcept { return records_written_; }
-  std::uint64_t events_written() const noexcept { return events_written_; }
   const std::string& path() const noexcept { return path_; }
 
  private:
@@ -104,7 +92,6 @@ class LogWriter {
   std::FILE* file_ = nullptr;
   std::FILE* console_;
   std::uint64_t records_written_ = 0;
-  std::uint64_t events_written_ = 0;
 };
 
 }  // namespace freewrist
