@@ -146,7 +146,6 @@ bool Cia402Backend::send_sync() noexcept {
 }
 
 bool Cia402Backend::send_controlword(std::uint16_t controlword) noexcept {
-  controlword_ = controlword;
   for (int i = 0; i < kNumActiveJoints; ++i) {
     const Node& n = nodes_[static_cast<std::size_t>(drive_node_[static_cast<std::size_t>(i)])];
     CanFrame f;
@@ -362,7 +361,6 @@ bool Cia402Backend::do_write(double, const JointCommand& command) noexcept {
     put_u16(&f.data[2], static_cast<std::uint16_t>(static_cast<std::int16_t>(std::lround(permille))));
     if (!send(f)) return false;
   }
-  controlword_ = canopen::kCwEnableOperation;
   return send_sync();
 }
 
@@ -545,7 +543,7 @@ bool Cia402Backend::wait_fresh_tpdos(double timeout_s) {
     if (fresh) return true;
     const double remaining = deadline - now_s();
     if (remaining <= 0.0 || transport_.wait_readable(remaining) != CanStatus::kOk) {
-      if (!drain()) return false;
+      drain();  // what did arrive is still handled (a fault it reports latches)
       return false;
     }
   }

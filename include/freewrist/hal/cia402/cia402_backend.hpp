@@ -83,8 +83,6 @@ class Cia402Backend final : public JointBackend {
   std::uint64_t syncs_sent() const noexcept { return syncs_; }
   std::uint64_t frames_received() const noexcept { return frames_received_; }
   std::uint64_t emergencies() const noexcept { return emergencies_; }
-  /// Heartbeat consumer timeout, in SYNC periods.
-  int heartbeat_timeout_syncs() const noexcept { return heartbeat_timeout_syncs_; }
 
  protected:
   bool on_configure() override;
@@ -165,7 +163,6 @@ class Cia402Backend final : public JointBackend {
   bool expect_enabled_ = false;    // ACTIVE: every drive must stay in OPERATION ENABLED
   bool brakes_commanded_ = true;
   bool brakes_known_ = false;
-  std::uint16_t controlword_ = 0;
   std::uint64_t frames_received_ = 0;
   std::uint64_t emergencies_ = 0;
   Cia402Fault fault_;
