@@ -79,7 +79,7 @@ void ControllerConfig::validate() const {
 // ------------------------------------------------------------------ velocity estimation
 
 VelocityEstimator::VelocityEstimator(double period_s, double cutoff_hz)
-    : cutoff_rad_s_(2.0 * kPi * cutoff_hz), period_s_(period_s) {
+    : cutoff_rad_s_(2.0 * kPi * cutoff_hz) {
   require(positive_finite(period_s), "VelocityEstimator", "period_s", "must be finite and > 0");
   require(positive_finite(cutoff_hz), "VelocityEstimator", "cutoff_hz", "must be finite and > 0");
 }
@@ -97,17 +97,14 @@ const Eigen::Vector3d& VelocityEstimator::update(const Eigen::Vector3d& q, doubl
     return velocity_;
   }
   const Eigen::Vector3d raw = (q - q_previous_) / dt_s;
-  // Exact discretisation of a first-order low-pass for this step.
-  const double alpha = 1.0 - std::exp(-cutoff_rad_s_ * dt_s);
-  velocity_ += alpha * (raw - velocity_);
+  velocity_ += low_pass_gain(dt_s) * (raw - velocity_);
   q_previous_ = q;
   return velocity_;
 }
 
-const Eigen::Vector3d& VelocityEstimator::update_rate(const Eigen::Vector3d& qd) noexcept {
-  if (!qd.allFinite()) return velocity_;
-  const double alpha = 1.0 - std::exp(-cutoff_rad_s_ * period_s_);
-  velocity_ += alpha * (qd - velocity_);
+const Eigen::Vector3d& VelocityEstimator::update_rate(const Eigen::Vector3d& qd, double dt_s) noexcept {
+  if (!qd.allFinite() || !(dt_s > 0.0) || !std::isfinite(dt_s)) return velocity_;
+  velocity_ += low_pass_gain(dt_s) * (qd - velocity_);
   return velocity_;
 }
 

@@ -515,7 +515,7 @@ TickStatus Supervisor::tick(double t_s) noexcept {
         latch_fault(FaultCause::kVelocityLimit);
     // The drives' own velocity, filtered alike (its position integrates like a
     // filtered derivative), must agree with the position readings.
-    const Eigen::Vector3d& drive = drive_velocity_.update_rate(state_.qd_active);
+    const Eigen::Vector3d& drive = drive_velocity_.update_rate(state_.qd_active, dt > 0.0 ? dt : config_.period_s);
     const bool mismatch = mon.velocity_mismatch_limit_rad_s > 0.0 &&
                           (drive - record_.qd_filtered).cwiseAbs().maxCoeff() > mon.velocity_mismatch_limit_rad_s;
     velocity_mismatch_ticks_ = mismatch ? velocity_mismatch_ticks_ + 1 : 0;

@@ -5,6 +5,8 @@
 
 #include <cstdint>
 
+#include <cmath>
+
 #include <Eigen/Core>
 
 #include "freewrist/control/controller_config.hpp"
@@ -20,12 +22,16 @@ class VelocityEstimator {
   /// Returns the filtered velocity. dt <= 0 or non-finite input keeps the last value.
   const Eigen::Vector3d& update(const Eigen::Vector3d& q, double dt_s) noexcept;
   const Eigen::Vector3d& velocity() const noexcept { return velocity_; }
-  /// The same low-pass on a velocity measured directly (a drive's report), at the nominal period.
-  const Eigen::Vector3d& update_rate(const Eigen::Vector3d& qd) noexcept;
+  /// The same low-pass on a velocity measured directly (a drive's report), over
+  /// the same dt as the positions it is compared with. dt <= 0 or non-finite
+  /// input keeps the last value.
+  const Eigen::Vector3d& update_rate(const Eigen::Vector3d& qd, double dt_s) noexcept;
 
  private:
+  // Exact discretisation of the first-order low-pass over one step of dt.
+  double low_pass_gain(double dt_s) const noexcept { return 1.0 - std::exp(-cutoff_rad_s_ * dt_s); }
+
   double cutoff_rad_s_;
-  double period_s_;
   Eigen::Vector3d q_previous_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d velocity_ = Eigen::Vector3d::Zero();
   bool primed_ = false;
