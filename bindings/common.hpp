@@ -31,6 +31,14 @@ MatrixX3dRowMajor as_rows3(const py::handle& value, const char* name, bool allow
 /// (N, cols) array.
 Eigen::MatrixXd as_rows(const py::handle& value, const char* name, Eigen::Index cols);
 
+/// A Vector3d member of a bound class as a numpy property, its setter shape-checked.
+template <class T>
+void vector3_property(py::class_<T>& cls, const char* name, Eigen::Vector3d T::*member, const char* doc) {
+  cls.def_property(
+      name, [member](const T& self) { return Eigen::Vector3d(self.*member); },
+      [member, name](T& self, const py::object& value) { self.*member = as_vector3(value, name); }, doc);
+}
+
 /// Registration of each area, called from module.cpp.
 void bind_model(py::module_& m);
 void bind_kinematics(py::module_& m);

@@ -7,12 +7,6 @@ namespace freewrist {
 namespace bindings {
 namespace {
 
-template <class T>
-void vector3_property(py::class_<T>& cls, const char* name, Eigen::Vector3d T::*member, const char* doc) {
-  cls.def_property(
-      name, [member](const T& self) { return Eigen::Vector3d(self.*member); },
-      [member, name](T& self, const py::object& value) { self.*member = as_vector3(value, name); }, doc);
-}
 
 }  // namespace
 
@@ -196,10 +190,7 @@ Modes DISABLED, FREE, LOCKED, ADJUSTMENT, FAULT; faults latch until recover().)d
       .def(
           "set_wrist_goal",
           [](Supervisor& s, const py::object& goal) {
-            const DoubleArray a = as_double_array(goal, "goal");
-            if (a.ndim() != 1 || a.shape(0) != 3)
-              throw py::value_error("goal: expected shape (3,), got " + shape_string(a));
-            return s.set_wrist_goal(Eigen::Vector3d(a.at(0), a.at(1), a.at(2)));
+            return s.set_wrist_goal(as_vector3(goal, "goal"));
           },
           py::arg("goal"), "Goal of W in ADJUSTMENT (base frame, m). A non-finite goal is REJECTED_INVALID.")
       .def("recover", &Supervisor::recover, py::arg("t"))
@@ -218,11 +209,8 @@ Modes DISABLED, FREE, LOCKED, ADJUSTMENT, FAULT; faults latch until recover().)d
       .def(
           "start_tip_move",
           [](Supervisor& s, const py::object& target, TipLaw law, double tolerance, double timeout) {
-            const DoubleArray a = as_double_array(target, "target");
-            if (a.ndim() != 1 || a.shape(0) != 3)
-              throw py::value_error("target: expected shape (3,), got " + shape_string(a));
             TipMoveRequest request;
-            request.O_T_target = Eigen::Vector3d(a.at(0), a.at(1), a.at(2));
+            request.O_T_target = as_vector3(target, "target");
             request.law = law;
             request.tolerance_m = tolerance;
             request.timeout_s = timeout;

@@ -8,13 +8,6 @@ namespace {
 
 using RowVector6 = Eigen::Matrix<double, 1, 6>;
 
-Eigen::VectorXd as_vector_n(const py::handle& value, const char* name, Eigen::Index n) {
-  const DoubleArray array = as_double_array(value, name);
-  if (array.ndim() != 1 || array.shape(0) != n)
-    throw py::value_error(std::string(name) + ": expected shape (" + std::to_string(n) + ",), got " +
-                          shape_string(array));
-  return Eigen::Map<const Eigen::VectorXd>(array.data(), n);
-}
 
 // Per-joint arrays in the Python API are (6,) vectors over one member of JointLimits.
 template <double JointLimits::*Member>
@@ -27,7 +20,7 @@ void bind_limit(py::class_<ApolloModel>& cls, const char* name, const char* doc)
         return v;
       },
       [name](ApolloModel& m, const py::object& value) {
-        const Eigen::VectorXd v = as_vector_n(value, name, kNumJoints);
+        const Vector6d v = as_vector6(value, name);
         for (int i = 0; i < kNumJoints; ++i) m.joint_limits[i].*Member = v(i);
       },
       doc);
@@ -133,7 +126,7 @@ Units: metres, radians, kilograms, seconds; vectors in the robot base frame.
           "encoder_counts_per_rev",
           [](const ApolloModel& mdl) { return Eigen::Map<const Vector6d>(mdl.encoder_counts_per_rev.data()); },
           [](ApolloModel& mdl, const py::object& v) {
-            const Eigen::VectorXd c = as_vector_n(v, "encoder_counts_per_rev", kNumJoints);
+            const Vector6d c = as_vector6(v, "encoder_counts_per_rev");
             for (int i = 0; i < kNumJoints; ++i) mdl.encoder_counts_per_rev[i] = c(i);
           },
           "Counts per joint revolution, joints 1..6.")

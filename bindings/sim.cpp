@@ -86,14 +86,9 @@ controller's), integration step, friction, brakes, encoders.)doc");
       .def_readwrite("quantize_encoders", &SimBackendConfig::quantize_encoders)
       .def_readwrite("encoder_noise_std_counts", &SimBackendConfig::encoder_noise_std_counts)
       .def_readwrite("noise_seed", &SimBackendConfig::noise_seed);
-  const auto vec3 = [&config](const char* name, Eigen::Vector3d SimBackendConfig::*member, const char* doc) {
-    config.def_property(
-        name, [member](const SimBackendConfig& c) { return Eigen::Vector3d(c.*member); },
-        [member, name](SimBackendConfig& c, const py::object& v) { c.*member = as_vector3(v, name); }, doc);
-  };
-  vec3("viscous_friction", &SimBackendConfig::viscous_friction_nm_s_rad, "Per joint, N m s/rad.");
-  vec3("coulomb_friction", &SimBackendConfig::coulomb_friction_nm, "Per joint, N m.");
-  vec3("brake_holding_torque", &SimBackendConfig::brake_holding_torque_nm, "Per joint, N m.");
+  vector3_property(config, "viscous_friction", &SimBackendConfig::viscous_friction_nm_s_rad, "Per joint, N m s/rad.");
+  vector3_property(config, "coulomb_friction", &SimBackendConfig::coulomb_friction_nm, "Per joint, N m.");
+  vector3_property(config, "brake_holding_torque", &SimBackendConfig::brake_holding_torque_nm, "Per joint, N m.");
   config.def_property(
       "initial_joints", [](const SimBackendConfig& c) { return Vector6d(c.initial_joints_rad); },
       [](SimBackendConfig& c, const py::object& v) { c.initial_joints_rad = as_vector6(v, "initial_joints"); },

@@ -104,13 +104,6 @@ class PyTissueElement : public TissueElement {
 
 // ------------------------------------------------------------------ helpers
 
-template <typename Config>
-void vec3_property(py::class_<Config>& cls, const char* name, Eigen::Vector3d Config::*member, const char* doc) {
-  cls.def_property(
-      name, [member](const Config& c) { return Eigen::Vector3d(c.*member); },
-      [member, name](Config& c, const py::object& v) { c.*member = as_vector3(v, name); }, doc);
-}
-
 py::tuple terms_tuple(const ProbeTerms& t) {
   return py::make_tuple(t.energy_j, t.grad_axis, t.hess_axis, t.grad_wrist, t.normal_force_n);
 }
@@ -178,7 +171,7 @@ E = 1/2 q + q^2/(4 c) + barrier, q = delta' K delta, c = lambda_max(K) * stiffen
       .def_readwrite("stiffening_length", &SpringLawConfig::stiffening_length_m)
       .def_readwrite("barrier_radius", &SpringLawConfig::barrier_radius_m)
       .def_readwrite("barrier_stiffness", &SpringLawConfig::barrier_stiffness_n_m);
-  vec3_property(law, "barrier_axis", &SpringLawConfig::barrier_axis, "Deflection along it is not limited.");
+  vector3_property(law, "barrier_axis", &SpringLawConfig::barrier_axis, "Deflection along it is not limited.");
 
   py::class_<CreepConfig> creep(m, "CreepConfig", R"doc(
 Creep of a rest point (standard linear solid): it relaxes towards
@@ -215,7 +208,7 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
       .def_readwrite("frequency", &AnchorMotionConfig::frequency_hz)
       .def_readwrite("phase", &AnchorMotionConfig::phase_rad)
       .def("offset", &motion_offset, py::arg("t"), "The offset at time t (base frame, m).");
-  vec3_property(motion, "amplitude", &AnchorMotionConfig::amplitude_m, "m, base frame.");
+  vector3_property(motion, "amplitude", &AnchorMotionConfig::amplitude_m, "m, base frame.");
 
   py::class_<AnchorConfig> anchor(m, "AnchorConfig", "A rest point with its creep and physiological motion.");
   anchor
@@ -230,7 +223,7 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
            py::arg("rest_point"), py::arg("creep") = CreepConfig(), py::arg("motion") = AnchorMotionConfig())
       .def_readwrite("creep", &AnchorConfig::creep)
       .def_readwrite("motion", &AnchorConfig::motion);
-  vec3_property(anchor, "rest_point", &AnchorConfig::rest_point_m, "m, base frame.");
+  vector3_property(anchor, "rest_point", &AnchorConfig::rest_point_m, "m, base frame.");
 
   py::class_<RingConfig>(m, "RingConfig", "An elastic orifice / canal-wall ring acting on the closest shaft point.")
       .def(py::init([](const std::string& name, const AnchorConfig& a, const SpringLawConfig& l, double end_fade) {
@@ -286,7 +279,7 @@ force at W is not counted (ApolloModel lumps the probe at W already).)doc");
       .def_readwrite("mass", &ProbeWeightConfig::mass_kg)
       .def_readwrite("com_distance", &ProbeWeightConfig::com_distance_m)
       .def_readwrite("name", &ProbeWeightConfig::name);
-  vec3_property(weight, "gravity", &ProbeWeightConfig::gravity_m_s2, "m/s^2, base frame.");
+  vector3_property(weight, "gravity", &ProbeWeightConfig::gravity_m_s2, "m/s^2, base frame.");
 
   py::class_<ShaftFrictionConfig>(m, "ShaftFrictionConfig", R"doc(
 Coulomb friction along the shaft (elasto-plastic: a stick spring saturating at
@@ -318,7 +311,7 @@ F_c = coulomb + normal_coefficient * sum of contact normal forces).)doc")
            py::arg("fulcrum"), py::arg("motion") = AnchorMotionConfig(), py::arg("name") = "trocar")
       .def_readwrite("motion", &TrocarConfig::motion)
       .def_readwrite("name", &TrocarConfig::name);
-  vec3_property(trocar, "fulcrum", &TrocarConfig::fulcrum_m, "m, base frame.");
+  vector3_property(trocar, "fulcrum", &TrocarConfig::fulcrum_m, "m, base frame.");
 
   py::class_<TissueSolverConfig>(m, "TissueSolverConfig",
                                  "Newton on the sphere: tolerance on the moment about W (N m), iterations, step.")
