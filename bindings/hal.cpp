@@ -70,7 +70,12 @@ and tests.)doc")
             if (!tau_active.is_none()) b.scripted_state.tau_active = as_vector3(tau_active, "tau_active");
           },
           py::arg("q_active") = py::none(), py::arg("q_passive") = py::none(), py::arg("qd_active") = py::none(),
-          py::arg("tau_active") = py::none(), "Set what the next reads return (None keeps a field). NaN allowed.")
+          py::arg("tau_active") = py::none(),
+          "Set what the next reads return (None keeps a field). NaN allowed. qd_active is what reads "
+          "report only with derive_velocity = False.")
+      .def_readwrite("derive_velocity", &ScriptedBackend::derive_velocity,
+                     "True (default): reads report the difference of successive scripted positions as the drive "
+                     "velocity, as a drive differentiates its encoder; False: the scripted qd_active.")
       .def_readwrite("fail_reads", &ScriptedBackend::fail_reads)
       .def_readwrite("fail_writes", &ScriptedBackend::fail_writes)
       .def_property_readonly("scripted_state", [](const ScriptedBackend& b) { return b.scripted_state; })

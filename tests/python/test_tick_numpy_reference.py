@@ -35,3 +35,18 @@ def test_cpp_locked_tick_equals_numpy_reference():
         limited_ticks += reference.limited
     # The walk is wild enough that the rate limiter and the anti-windup were exercised too.
     assert limited_ticks > 10
+
+
+def test_scripted_backend_reports_derived_or_scripted_drive_velocity():
+    backend = fw.ScriptedBackend()
+    assert backend.configure() == fw.HalStatus.OK
+    q0 = fw.nominal_active_joints()
+    backend.script(q_active=q0, qd_active=[9.0, 9.0, 9.0])
+    assert backend.read(0.0)[0] == fw.HalStatus.OK
+    backend.script(q_active=q0 + [0.001, 0.0, -0.002])
+    status, state = backend.read(0.001)
+    assert status == fw.HalStatus.OK
+    np.testing.assert_allclose(state.qd_active, [1.0, 0.0, -2.0], atol=1e-9)  # derived, the scripted 9s ignored
+    backend.derive_velocity = False
+    status, state = backend.read(0.002)
+    np.testing.assert_array_equal(state.qd_active, [9.0, 9.0, 9.0])
