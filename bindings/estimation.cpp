@@ -117,8 +117,8 @@ The integer values (0..4) are those of ReconstructionResult.status.)doc")
       .value("PRIMED", EstimatorStatus::kPrimed);
 
   m.attr("SAFE_INVERSE_MIN_SINGULAR_VALUE") = kSafeInverseMinSingularValue;
-  m.attr("PAPER_J_INIT") = py::cast(Eigen::Matrix3d(Eigen::Vector3d(-0.15, 1.0, -0.15).asDiagonal()));
-  m.attr("PAPER_FIXED_RCM_J") = py::cast(Eigen::Matrix3d(Eigen::Vector3d(-1.55, 1.0, -1.55).asDiagonal()));
+  m.attr("PAPER_J_INIT") = py::cast(paper_initial_J());
+  m.attr("PAPER_FIXED_RCM_J") = py::cast(paper_fixed_rcm_J());
 
   py::class_<EstimatorLimits>(m, "EstimatorLimits", R"doc(
 Bounds shared by every estimator (validated at construction).

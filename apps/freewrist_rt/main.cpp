@@ -144,7 +144,7 @@ struct Options {
   std::string cia402_config;
   std::string gains;
   std::string estimator = "broyden";
-  Eigen::Matrix3d J0 = Eigen::Vector3d(-0.15, 1.0, -0.15).asDiagonal();
+  Eigen::Matrix3d J0 = paper_initial_J();
   std::string log;
   double log_rate_hz = 100.0;
   std::size_t ring = 4096;

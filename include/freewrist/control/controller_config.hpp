@@ -5,6 +5,8 @@
 
 #include <Eigen/Core>
 
+#include "freewrist/estimation/estimator.hpp"
+
 namespace freewrist {
 
 /// The impedance law at W (Eq. 2 plus damping):
@@ -50,7 +52,7 @@ struct TargetingConfig {
   /// back to fallback_J until it accepts a sample again.
   int estimator_stale_periods = 3;
   /// The fixed model of the fallback, insertion frame (the paper's fixed RCM).
-  Eigen::Matrix3d fallback_J = Eigen::Vector3d(-1.55, 1.0, -1.55).asDiagonal();
+  Eigen::Matrix3d fallback_J = paper_fixed_rcm_J();
 
   void validate(const char* owner) const;
 };

@@ -100,6 +100,13 @@ struct EstimatorHealth {
 /// 1 mm tip correction would already ask for more than 2 cm at W.
 inline constexpr double kSafeInverseMinSingularValue = 0.05;
 
+/// The paper's J_init = diag(-0.15, 1, -0.15) (Sec. 3.2, insertion frame): where
+/// the online estimators start by default.
+inline Eigen::Matrix3d paper_initial_J() { return Eigen::Vector3d(-0.15, 1.0, -0.15).asDiagonal(); }
+/// The paper's fixed RCM J = diag(-1.55, 1, -1.55): the fixed-model baseline
+/// and the targeting fallback when the estimator goes stale.
+inline Eigen::Matrix3d paper_fixed_rcm_J() { return Eigen::Vector3d(-1.55, 1.0, -1.55).asDiagonal(); }
+
 /// Inverse of J with its singular values clamped from below: V diag(1 /
 /// max(s_i, min_singular_value)) U^T. Equal to J^-1 when every s_i >=
 /// min_singular_value; otherwise ||result||_2 = 1 / min_singular_value. A

@@ -1,6 +1,8 @@
 """The paper's figures (Chalard, Fazel and Vitrani 2021), for orientation only:
 their robot and phantom, not our simulator. DESIGN.md §4."""
 
+from .. import _core as core
+
 # Reconstruction, mean and std of |error| (mm), a-posteriori (Sec. 3.3-3.4).
 RECONSTRUCTION_MM = {
     ("movement 1", "alam"): (0.721, 1.09),
@@ -20,8 +22,10 @@ CLOSED_LOOP_SPEEDUP = 5.0
 ICR_AREA_MM = 20.0
 
 # The paper's parameters (Sec. 3.2).
-J_INIT = ((-0.15, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -0.15))
-FIXED_LEVER_ARM_J = ((-1.55, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.55))
+J_INIT = core.PAPER_J_INIT                  # diag(-0.15, 1, -0.15), defined once in C++ (estimator.hpp)
+FIXED_LEVER_ARM_J = core.PAPER_FIXED_RCM_J  # diag(-1.55, 1, -1.55)
 R_EPS_M = 1e-4
 LAMBDA = 0.6
 ALPHA = 0.5
+# As keyword arguments of freewrist.replay.make_estimator (each estimator takes the ones it has).
+PARAMS = {"r_eps": R_EPS_M, "alpha": ALPHA, "lam": LAMBDA}
