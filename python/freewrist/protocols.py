@@ -118,6 +118,21 @@ class Recording:
     meta: dict = field(default_factory=dict)
 
 
+def hand_guided(environment, path: PlannedPath, backend_config, settle_s: float, grip=None):
+    """The clinician's hand moving the probe along `path` around `environment`.
+
+    The path is in the insertion frame of the robot's start pose (backend_config's
+    initial joints), held settle_s before and after. Returns the environment and
+    the ticks (1 kHz) the whole of it lasts.
+    """
+    kinematics = core.Kinematics(backend_config.plant_model)
+    q0 = backend_config.initial_joints
+    frame = core.InsertionFrame.from_probe_axis(kinematics.probe_axis(q0), origin=kinematics.wrist_position(q0))
+    O_path = np.asarray(frame.point_to_base(path.I_points))
+    hand = core.HandGuidedEnvironment(environment, O_path, settle_s, path.period_s, grip or core.HandGrip())
+    return hand, int(round((settle_s + path.duration_s + settle_s) / core.ControllerConfig().period))
+
+
 def record(environment, path: PlannedPath, seed: int = 0, settle_s: float = 0.5,
            encoder_noise_counts: float = 0.0, grip=None) -> Recording:
     """Run the protocol in FREE mode around `environment` and record it every 10 ms.
@@ -128,19 +143,13 @@ def record(environment, path: PlannedPath, seed: int = 0, settle_s: float = 0.5,
     backend_config = core.SimBackendConfig()
     backend_config.noise_seed = int(seed) + 1
     backend_config.encoder_noise_std_counts = float(encoder_noise_counts)
-    kinematics = core.Kinematics(backend_config.plant_model)
-    q0 = backend_config.initial_joints
-    W0 = kinematics.wrist_position(q0)
-    frame = core.InsertionFrame.from_probe_axis(kinematics.probe_axis(q0), origin=W0)
-    O_path = np.array([frame.point_to_base(p) for p in path.I_points])
-    hand = core.HandGuidedEnvironment(environment, O_path, settle_s, path.period_s, grip or core.HandGrip())
+    hand, n_ticks = hand_guided(environment, path, backend_config, settle_s, grip)
     session = core.SimSession(backend_config, environment=hand)
     if session.enable() != core.CommandStatus.ACCEPTED:
         raise RuntimeError("the supervisor refused to enable")
     if session.supervisor.request_mode(core.Mode.FREE) != core.CommandStatus.ACCEPTED:
         raise RuntimeError("the supervisor refused FREE mode")
     period = session.period
-    n_ticks = int(round((settle_s + path.duration_s + settle_s) / period))
     trajectory = session.run(n_ticks)
     every = int(round(RECORD_PERIOD_S / period))
     pick = slice(every - 1, None, every)

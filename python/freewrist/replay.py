@@ -253,14 +253,16 @@ class ReplayResult:
 
 def run_replay(log: ReplayLog, names, J0=None, up=(0.0, 0.0, 1.0), **params) -> ReplayResult:
     """Express the log in the insertion frame of its first sample and run each
-    estimator over it (one batch call each)."""
-    J0 = np.array(core.PAPER_J_INIT) if J0 is None else np.asarray(J0, dtype=float)
+    estimator over it (one batch call each). J0: one initial J for all (default
+    the paper's), or a dict name -> J0."""
+    if not isinstance(J0, dict):
+        J0 = dict.fromkeys(names, np.array(core.PAPER_J_INIT) if J0 is None else np.asarray(J0, dtype=float))
     frame = core.InsertionFrame.from_points(log.O_W[0], log.O_T[0], up)
     I_W = np.asarray(frame.point_to_insertion(log.O_W))
     I_T = np.asarray(frame.point_to_insertion(log.O_T))
     estimators, results = {}, {}
     for name in names:
-        estimator = make_estimator(name, J0, **params)
+        estimator = make_estimator(name, np.asarray(J0[name], dtype=float), **params)
         results[name] = core.reconstruct(estimator, I_W, I_T)
         estimators[name] = estimator
     return ReplayResult(log, frame, I_W, I_T, estimators, results)

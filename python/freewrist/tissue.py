@@ -52,6 +52,11 @@ def interaction_matrix(environment, W, axis, probe_length, R_IO=None, step=1e-5,
     return R @ J @ R.T
 
 
+# Below this |M|_F^2 (M = J_lat - I) the lateral J is the identity: W and the
+# whole probe move alike and no finite rotation centre exists.
+MIN_LATERAL_DEVIATION_SQ = 1e-9
+
+
 def instantaneous_centre(I_J, W, axis, probe_length) -> np.ndarray:
     """The instantaneous centre of rotation for lateral motions of W.
 
@@ -59,13 +64,20 @@ def instantaneous_centre(I_J, W, axis, probe_length) -> np.ndarray:
     laterally; the centre is the s whose lateral velocity is the least in the
     Frobenius sense: s = -L tr(M) / |M|_F^2, M = J_lat - I (x, z block of I_J).
     For J = diag(j, 1, j) it is the pivot of the lever arm, s = L / (1 - j).
-    Returns the point in the base frame.
+    Batched: I_J (3, 3) or (N, 3, 3) (or (N, 9) rows), W and axis (3,) or (N, 3).
+    Returns the point(s) in the base frame; NaN where the lateral J is the
+    identity (|M|_F^2 < MIN_LATERAL_DEVIATION_SQ: no finite centre).
     """
     J = np.asarray(I_J, dtype=float)
-    M = J[np.ix_([0, 2], [0, 2])] - np.eye(2)
-    s = -probe_length * np.trace(M) / np.sum(M * M)
+    if J.ndim == 2 and J.shape[-1] == 9:
+        J = J.reshape(-1, 3, 3)
+    M = J[..., [0, 2], :][..., [0, 2]] - np.eye(2)
+    norm_sq = np.sum(M * M, axis=(-2, -1))
+    finite = norm_sq >= MIN_LATERAL_DEVIATION_SQ
+    s = np.where(finite, -probe_length * (M[..., 0, 0] + M[..., 1, 1]) / np.where(finite, norm_sq, 1.0), np.nan)
     u = np.asarray(axis, dtype=float)
-    return np.asarray(W, dtype=float) + s * u / np.linalg.norm(u)
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    return np.asarray(W, dtype=float) + np.asarray(s)[..., None] * u
 
 
 def _smoothstep(x: float):

@@ -280,6 +280,20 @@ def icr_at(s, W, axis):
     return instantaneous_centre(J, W, axis, s.probe_length)
 
 
+def test_the_rotation_centre_is_the_lever_arm_pivot_batched_and_nan_without_one():
+    W, u = np.array([0.1, 0.0, -0.1]), np.array([0.0, 1.0, 0.0])
+    for j in (-0.25, -1.55, 0.5):
+        np.testing.assert_allclose(instantaneous_centre(np.diag([j, 1.0, j]), W, 3 * u, L), W + L / (1 - j) * u,
+                                   atol=1e-15)
+    batch = np.stack([np.diag([-0.25, 1.0, -0.25]), np.eye(3), np.diag([1.0 + 1e-6, 1.0, 1.0])])
+    centres = instantaneous_centre(batch, np.tile(W, (3, 1)), np.tile(u, (3, 1)), L)
+    assert centres.shape == (3, 3)
+    np.testing.assert_allclose(centres[0], W + L / 1.25 * u, atol=1e-15)
+    assert np.isnan(centres[1]).all() and np.isnan(centres[2]).all()  # J = I laterally: no finite centre
+    rows = instantaneous_centre(batch.reshape(3, 9), W, u, L)  # (N, 9) rows as in a Trajectory
+    np.testing.assert_array_equal(np.isnan(rows), np.isnan(centres))
+
+
 @pytest.mark.parametrize("name", ["vagina", "rectum"])
 def test_under_creep_the_centre_of_rotation_moves_and_remembers_the_history(name, tmp_path):
     moved, drift = {}, {}

@@ -16,6 +16,7 @@ every core; a seed reproduces a run exactly.
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -63,14 +64,15 @@ def patient_scenario_data(seed: int, base: str = BASE_SCENARIO) -> dict:
     return raw
 
 
-def make_estimator(name: str, scenario):
-    if name == "fixed-nominal":
-        # A fixed J calibrated on the unperturbed (average) patient at the nominal pose.
-        return core.FixedEstimator(scenarios.load(BASE_SCENARIO).interaction_matrix())
-    if name == "kalman":
-        return core.KalmanEstimator(np.array(paper.J_INIT), r_eps=paper.R_EPS_M)
-    if name == "leaky-broyden":
-        return core.LeakyBroydenEstimator(np.array(paper.J_INIT), alpha=paper.ALPHA, r_eps=paper.R_EPS_M)
+@functools.lru_cache(maxsize=None)
+def _nominal_J() -> tuple:
+    """J of the unperturbed (average) patient at the nominal pose (once per process)."""
+    return tuple(map(tuple, scenarios.load(BASE_SCENARIO).interaction_matrix()))
+
+
+def make_estimator(name: str):
+    if name == "fixed-nominal":  # a fixed J calibrated on the average patient
+        return core.FixedEstimator(np.array(_nominal_J()))
     return paper_estimator(name)
 
 
@@ -90,7 +92,7 @@ def run_patient(task) -> PatientResult:
     seed, name = task
     scenario = scenarios.build(patient_scenario_data(seed), f"patient {seed}")
     true_J = scenario.interaction_matrix()
-    rig = make_rig(make_estimator(name, scenario), scenario=scenario, explore_seed=1000 + seed,
+    rig = make_rig(make_estimator(name), scenario=scenario, explore_seed=1000 + seed,
                    explore_sweep_m=(0.015, 0.025))
     errors, lateral, refused, refusals = [], [], 0, {}
     for target_id, (x, z) in square_targets(HALF_SIDE_M).items():

@@ -62,15 +62,8 @@ def reconstruct_recording(recording: protocols.Recording, label: str) -> replay.
     """Every study estimator over a recording, through freewrist replay's machinery."""
     log = replay.ReplayLog(path=label, kind="positions", t=recording.t, O_W=recording.O_W, O_T=recording.O_T,
                            source_samples=len(recording.t), source_period_s={}, resampled=False)
-    frame = core.InsertionFrame.from_points(log.O_W[0], log.O_T[0])
-    I_W = np.asarray(frame.point_to_insertion(log.O_W))
-    I_T = np.asarray(frame.point_to_insertion(log.O_T))
-    estimators, results = {}, {}
-    for name, _, J0 in STUDY_ESTIMATORS:
-        estimators[name] = replay.make_estimator(name, np.array(J0), r_eps=paper.R_EPS_M,
-                                                 alpha=paper.ALPHA, lam=paper.LAMBDA)
-        results[name] = core.reconstruct(estimators[name], I_W, I_T)
-    return replay.ReplayResult(log, frame, I_W, I_T, estimators, results)
+    initial = {name: J0 for name, _, J0 in STUDY_ESTIMATORS}
+    return replay.run_replay(log, list(initial), J0=initial, **paper.PARAMS)
 
 
 def physics_checks(step: float = 1e-5) -> dict:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core as core
-from .. import protocols, scenarios, tissue
+from .. import protocols, replay, scenarios, tissue
 from ..progress import Progress
 from . import paper
 
@@ -82,14 +82,9 @@ def make_rig(estimator, scenario_name: str = SCENARIO, explore_seed: int | None 
     explore_ticks = 0
     if explore_seed is not None:
         path = protocols.movement_2_path(seed=explore_seed, sweep_m=explore_sweep_m)
-        kin = core.Kinematics(backend.plant_model)
-        q0 = backend.initial_joints
-        frame0 = core.InsertionFrame.from_probe_axis(kin.probe_axis(q0), origin=kin.wrist_position(q0))
         grip = core.HandGrip()
         grip.release_at_end = True
-        O_path = np.array(frame0.point_to_base(path.I_points))
-        environment = core.HandGuidedEnvironment(scenario.environment, O_path, 0.2, path.period_s, grip)
-        explore_ticks = int(round((0.2 + path.duration_s + 0.2) / 1e-3))
+        environment, explore_ticks = protocols.hand_guided(scenario.environment, path, backend, 0.2, grip)
     session = core.SimSession(backend, controller_config=config or core.ControllerConfig(), environment=environment)
     if session.enable() != core.CommandStatus.ACCEPTED:
         raise RuntimeError("the supervisor refused to enable")
@@ -120,22 +115,30 @@ def return_to_centre(rig: TargetingRig, settle_s: float = 1.0, timeout_s: float 
     rig.session.run(int(settle_s / period))
 
 
+def run_move(rig: TargetingRig, I_offset, law, tolerance: float, timeout: float):
+    """Start a tip move by I_offset (insertion frame, m) from where the tip is and run it to its end.
+    Returns (status, T_start, trajectory or None if refused, move_result)."""
+    supervisor = rig.session.supervisor
+    T_start = np.array(supervisor.last_tick.O_T)
+    target = T_start + rig.frame.vector_to_base(np.asarray(I_offset, float))
+    status = supervisor.start_tip_move(target, law, tolerance, timeout)
+    if status != core.CommandStatus.ACCEPTED:
+        return status, T_start, None, None
+    trajectory = rig.session.run_until_move_ends(int(round((timeout + 1.0) / rig.session.period)))
+    return status, T_start, trajectory, supervisor.move_result
+
+
 def move(rig: TargetingRig, I_offset, law, target_id: int = 0, tolerance: float | None = None,
          timeout: float = 30.0) -> MoveRecord:
     """One tip move by I_offset (insertion frame, m) from where the tip is, run to its end."""
-    supervisor = rig.session.supervisor
-    T_start = np.array(supervisor.last_tick.O_T)
     I_offset = np.asarray(I_offset, float)
-    target = T_start + rig.frame.vector_to_base(I_offset)
     if tolerance is None:  # open loop cannot see T: its tolerance is on W, within joint friction's stick band
         tolerance = 0.3e-3 if law == core.TipLaw.OPEN_LOOP else 0.1e-3
     J_start = np.array(rig.estimator.J)
-    status = supervisor.start_tip_move(target, law, tolerance, timeout)
+    status, T_start, _, result = run_move(rig, I_offset, law, tolerance, timeout)
     if status != core.CommandStatus.ACCEPTED:
         return MoveRecord(target_id, law.name, status.name, "REFUSED", (I_offset * 1e3).tolist(), [0.0] * 3,
                           float("nan"), float("nan"), float("nan"), 0.0, float("nan"), J_start.tolist())
-    rig.session.run_until_move_ends(int(round((timeout + 1.0) / rig.session.period)))
-    result = supervisor.move_result
     achieved = np.asarray(rig.frame.vector_to_insertion(np.asarray(result.T_end) - T_start))
     lateral = [0, 2]
     desired_norm = np.linalg.norm(I_offset[lateral])
@@ -184,16 +187,11 @@ def summarize(records: list) -> dict:
 
 
 def paper_estimator(name: str):
-    J_init = np.array(paper.J_INIT)
-    if name == "broyden":
-        return core.BroydenEstimator(J_init, alpha=paper.ALPHA, r_eps=paper.R_EPS_M)
-    if name == "alam":
-        return core.AdaptiveLeverArmEstimator(J_init, lam=paper.LAMBDA, r_eps=paper.R_EPS_M)
-    if name == "fixed-rcm":
-        return core.FixedEstimator(FIXED_RCM_J)
-    if name == "fixed-0.8":
-        return core.FixedEstimator(TABLE2_FIXED_J)
-    raise ValueError(f"unknown estimator {name!r}")
+    """An estimator by its replay name with the paper's parameters, or one of the fixed models of the studies."""
+    fixed = {"fixed-rcm": FIXED_RCM_J, "fixed-0.8": TABLE2_FIXED_J}
+    if name in fixed:
+        return core.FixedEstimator(fixed[name])
+    return replay.make_estimator(name, np.array(paper.J_INIT), **paper.PARAMS)
 
 
 def run_targeting_study(rounds: int = 3, show_progress: bool = True) -> dict:
@@ -236,17 +234,17 @@ def run_closed_loop_study(targets=(1, 5, 3, 7), show_progress: bool = True,
             moves, centres = [], []
             for target_id in targets:
                 x, z = square[target_id]
-                T_start = np.array(rig.session.supervisor.last_tick.O_T)
-                supervisor = rig.session.supervisor
-                target = T_start + rig.frame.vector_to_base([x, 0.0, z])
-                status = supervisor.start_tip_move(target, core.TipLaw.CLOSED_LOOP, 0.1e-3, 40.0)
-                trajectory = rig.session.run_until_move_ends(41000)
-                result = supervisor.move_result
-                moves.append({"target": target_id, "status": status.name, "outcome": result.outcome.name,
-                              "final_error_mm": float(result.tip_error * 1e3),
-                              "time_to_half_mm_s": float(result.time_to_half_mm),
-                              "duration_s": float(result.t_end - result.t_start)})
-                centres.append(_centre_path(rig, trajectory))
+                status, _, trajectory, result = run_move(rig, [x, 0.0, z], core.TipLaw.CLOSED_LOOP, 0.1e-3, 40.0)
+                if result is None:
+                    moves.append({"target": target_id, "status": status.name, "outcome": "REFUSED",
+                                  "final_error_mm": float("nan"), "time_to_half_mm_s": float("nan"),
+                                  "duration_s": 0.0})
+                else:
+                    moves.append({"target": target_id, "status": status.name, "outcome": result.outcome.name,
+                                  "final_error_mm": float(result.tip_error * 1e3),
+                                  "time_to_half_mm_s": float(result.time_to_half_mm),
+                                  "duration_s": float(result.t_end - result.t_start)})
+                    centres.append(_centre_path(rig, trajectory))
                 return_to_centre(rig)
                 bar.advance()
             out[name] = {"moves": moves, "centres": np.vstack(centres) if centres else np.zeros((0, 3))}
@@ -258,18 +256,15 @@ def run_closed_loop_study(targets=(1, 5, 3, 7), show_progress: bool = True,
 
 
 def _centre_path(rig: TargetingRig, trajectory, every: int = 100) -> np.ndarray:
-    """Instantaneous rotation centre along a move, from the J the controller used (10 Hz), insertion frame."""
-    L = rig.scenario.probe_length
-    rows = []
-    for k in range(0, len(trajectory), every):
-        I_J = np.asarray(trajectory.I_J[k]).reshape(3, 3)
-        W, T = np.asarray(trajectory.O_W[k]), np.asarray(trajectory.O_T[k])
-        M = I_J[np.ix_([0, 2], [0, 2])] - np.eye(2)
-        if np.sum(M * M) < 1e-9:
-            continue  # J ~ I laterally: no finite rotation centre
-        centre = tissue.instantaneous_centre(I_J, W, (T - W) / np.linalg.norm(T - W), L)
-        rows.append(rig.frame.point_to_insertion(centre) - rig.frame.point_to_insertion(rig.scenario.frame.origin))
-    return np.array(rows).reshape(-1, 3)
+    """Instantaneous rotation centre along a move, from the J the controller used (10 Hz), insertion frame
+    (from the orifice); samples where J is the identity laterally (no finite centre) are left out."""
+    W, T = np.asarray(trajectory.O_W)[::every], np.asarray(trajectory.O_T)[::every]
+    centres = tissue.instantaneous_centre(np.asarray(trajectory.I_J)[::every], W, T - W, rig.scenario.probe_length)
+    centres = centres[np.all(np.isfinite(centres), axis=1)]
+    if not len(centres):
+        return np.zeros((0, 3))
+    I_origin = np.asarray(rig.frame.point_to_insertion(rig.scenario.frame.origin))
+    return np.asarray(rig.frame.point_to_insertion(centres)) - I_origin
 
 
 # ------------------------------------------------------------------ outputs
