@@ -236,15 +236,6 @@ it. Raises ScenarioError(file, field, reason).)doc");
         "A path (with '/' or ending in .toml; it must exist) or a built-in name looked up as <dir>/<name>.toml. "
         "Raises ScenarioError.");
   m.def("scenario_names", &scenario_names, py::arg("dir"), "Names of the *.toml files of a folder, sorted.");
-  m.def(
-      "scenario_nominal_placement",
-      [](const ApolloModel& model, const py::object& wrist_to_origin, const py::object& offset) {
-        const double d = wrist_to_origin.is_none() ? NominalPose::kWristToOrificeM : wrist_to_origin.cast<double>();
-        const NominalPlacement p = nominal_placement(model, d, as_vector3(offset, "offset"));
-        return py::make_tuple(p.frame.origin, p.frame.R_OP, p.O_wrist, p.O_axis);
-      },
-      py::arg("model"), py::arg("wrist_to_origin") = py::none(), py::arg("offset") = Eigen::Vector3d::Zero().eval(),
-      "(origin, R_OP, nominal W, nominal axis) of the patient frame of a robot at its nominal pose.");
 
   // ---------------------------------------------------------------- the gains file
   const auto load = [](const std::string& path, bool require_every_field) {

@@ -38,7 +38,7 @@ from .. import _core as core
 from .. import tissue as _tissue
 
 __all__ = ["Scenario", "PatientFrame", "ScenarioError", "available", "build", "load", "read_raw", "data_dir",
-           "nominal_frame", "to_toml"]
+           "to_toml"]
 
 _DATA = Path(__file__).resolve().parent / "data"
 
@@ -69,22 +69,6 @@ class PatientFrame:
 
     def vector_to_base(self, P_v) -> np.ndarray:
         return self.R_OP @ np.asarray(P_v, dtype=float)
-
-    def point_to_patient(self, O_p) -> np.ndarray:
-        return self.R_OP.T @ (np.asarray(O_p, dtype=float) - self.origin)
-
-    @property
-    def canal_axis(self) -> np.ndarray:
-        """y_P in the base frame."""
-        return self.R_OP[:, 1].copy()
-
-
-def nominal_frame(model: core.ApolloModel | None = None, wrist_to_origin: float | None = None,
-                  offset=(0.0, 0.0, 0.0)) -> tuple[PatientFrame, np.ndarray, np.ndarray]:
-    """(patient frame, nominal W, nominal probe axis) for a robot model."""
-    model = core.ApolloModel() if model is None else model
-    origin, R_OP, W, axis = core.scenario_nominal_placement(model, wrist_to_origin, np.asarray(offset, dtype=float))
-    return PatientFrame(origin=np.asarray(origin), R_OP=np.asarray(R_OP)), np.asarray(W), np.asarray(axis)
 
 
 @dataclass
