@@ -1,5 +1,7 @@
-"""The fault campaign: every injected fault is detected with its named cause,
-within its stated bound, reaches the safe state, and nothing is lost."""
+"""The fault campaign: every injected fault is shown in effect in the backend,
+is detected with its named cause within its stated bound, reaches the safe
+state and holds it, W moves no more than the case's stated bound, and nothing
+is lost."""
 
 import json
 
@@ -19,11 +21,15 @@ def outcomes():
 @pytest.mark.parametrize("case", reliability.CASES, ids=lambda c: c.name)
 def test_each_fault_is_detected_in_time_safely_and_nothing_is_lost(outcomes, case):
     o = outcomes[case.name]
-    assert o.injected
+    assert o.injected, o.injection_evidence  # probed in the backend, not claimed
     assert o.detected in case.expected, o
     assert 0 < o.ticks_to_fault <= case.max_ticks_to_fault
     assert o.ticks_to_safe_state >= o.ticks_to_fault
     assert o.ticks_to_safe_state <= o.ticks_to_fault + 1  # the brakes report engaged the next tick
+    # FAULT latched to the end, the safe output (zero torque; a failed brake: the motors holding) never left.
+    assert o.safe_state_held, o
+    assert case.min_wrist_motion_mm <= o.wrist_motion_mm <= case.max_wrist_motion_mm, o
+    assert o.ok, o
     assert o.lost_records == 0
     assert np.isfinite(o.max_abs_torque_nm)
 
@@ -32,13 +38,36 @@ def test_physical_outcomes(outcomes):
     # A failed brake: the motors keep holding the arm, it does not fall.
     assert not outcomes["brake fails to engage"].brakes_engaged_at_end
     assert outcomes["brake fails to engage"].wrist_motion_mm < 0.5
-    # Encoder glitches are caught before the controller acts on them: W does not move.
-    for name in ("encoder dropout", "encoder jump", "encoder noise burst", "late tick"):
+    # Encoder glitches, backend errors and bad readings are caught before the controller acts on them:
+    # W does not move.
+    for name in ("encoder dropout", "encoder jump", "encoder noise burst", "late tick", "backend read error",
+                 "backend write error", "non-finite reading"):
         assert outcomes[name].wrist_motion_mm < 0.1, name
+    # The moving cases: W moves (the scenario does what it says), within the stated bounds.
+    assert 0.5 < outcomes["encoder stuck"].wrist_motion_mm < 5.0  # moving sideways until the mismatch latches
+    assert 10.0 < outcomes["torque saturating"].wrist_motion_mm < 45.0  # the sag: following error limit 40 mm
+    assert 5.0 < outcomes["violent shove"].wrist_motion_mm < 40.0
+    assert fw.ControllerConfig().monitor.following_error_limit * 1e3 < 45.0  # the sag bound leaves it room
     # Everywhere else the brakes end engaged.
     for name, o in outcomes.items():
         if name != "brake fails to engage":
             assert o.brakes_engaged_at_end, name
+
+
+def test_injected_is_evidence_not_a_claim(monkeypatch):
+    """With nothing injected, the probes find no fault in effect: the campaign says 'not injected', not ok."""
+    monkeypatch.setattr(reliability, "_inject", lambda session, case, t0: 0)  # no fault, no stall
+
+    class NoNan(fw.ScriptedBackend):
+        def script(self, **kwargs):
+            pass  # the NaN never reaches the backend
+
+    monkeypatch.setattr(reliability.core, "ScriptedBackend", NoNan)
+    for case in reliability.CASES:
+        if case.name == "violent shove":
+            continue  # not injected by _inject: the run itself pushes (its evidence: the force the backend applied)
+        o = reliability.run_case(case)
+        assert not o.injected and not o.ok, o
 
 
 def test_flight_recorder_dump_holds_the_moments_before_the_fault():
