@@ -207,7 +207,13 @@ CommandStatus Supervisor::set_wrist_goal(const Eigen::Vector3d& O_W_goal) {
 }
 
 CommandStatus Supervisor::recover(double t_s) {
-  if (mode_ != Mode::kFault) return CommandStatus::kAccepted;
+  if (mode_ != Mode::kFault) {
+    // Nothing latched, but a backend that failed while DISABLED (a read
+    // between sessions) is in ERROR: recover it too, or enable() cannot.
+    if (backend_.lifecycle_state() == LifecycleState::kError && backend_.recover() != HalStatus::kOk)
+      return CommandStatus::kBackendError;
+    return CommandStatus::kAccepted;
+  }
   if (backend_.lifecycle_state() == LifecycleState::kError && backend_.recover() != HalStatus::kOk)
     return CommandStatus::kBackendError;
   // Re-check: the backend must read a finite state before we leave FAULT.

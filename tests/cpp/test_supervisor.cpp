@@ -137,6 +137,23 @@ TEST(SupervisorFaultsRecover, RecoverFailsWhileTheStateIsStillBad) {
   EXPECT_EQ(sup.mode(), Mode::kFault);
 }
 
+TEST(SupervisorFaultsRecover, RecoverAlsoBringsBackABackendThatFailedWhileDisabled) {
+  ScriptedBackend backend;
+  Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
+  ASSERT_EQ(backend.configure(), HalStatus::kOk);
+  backend.fail_reads = true;
+  JointState state;
+  EXPECT_EQ(backend.read(0.0, state), HalStatus::kError);  // a read between sessions fails
+  ASSERT_EQ(backend.lifecycle_state(), LifecycleState::kError);
+  backend.fail_reads = false;
+  EXPECT_EQ(sup.mode(), Mode::kDisabled);
+  EXPECT_EQ(sup.enable(0.001), CommandStatus::kBackendError);  // not until recovered
+  EXPECT_EQ(sup.recover(0.002), CommandStatus::kAccepted);
+  EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kInactive);
+  EXPECT_EQ(sup.enable(0.003), CommandStatus::kAccepted);
+  EXPECT_EQ(sup.mode(), Mode::kLocked);
+}
+
 TEST(SupervisorHostileInputs, TorqueAlwaysFiniteAndWithinLimits) {
   // Random hostile joint readings (huge, tiny, alternating): the command is
   // always finite and within the motor limits, or the supervisor faults.

@@ -472,10 +472,11 @@ class SupervisorMachine(RuleBasedStateMachine):
         if self.faulted and status == fw.CommandStatus.ACCEPTED:
             assert self.sup.mode == fw.Mode.DISABLED and self.sup.fault_cause == fw.FaultCause.NONE
         self.faulted = self.sup.mode == fw.Mode.FAULT
+        if self.sup.mode == fw.Mode.DISABLED:
+            assert status == fw.CommandStatus.ACCEPTED
+            # recover() also brings back a backend that failed while DISABLED.
+            assert self.backend.lifecycle_state != fw.LifecycleState.ERROR
         if then_enable and self.sup.mode == fw.Mode.DISABLED:
-            if self.backend.lifecycle_state == fw.LifecycleState.ERROR:
-                # A read failed while DISABLED: recover() leaves a non-FAULT supervisor's backend alone.
-                assert self.backend.recover() == fw.HalStatus.OK
             assert self.sup.enable(self.t) == fw.CommandStatus.ACCEPTED  # healed: it runs again
 
     @invariant()
