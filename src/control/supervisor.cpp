@@ -305,11 +305,11 @@ void Supervisor::refresh_jacobian() noexcept {
   if (!estimator_) return;
   const TargetingConfig& tc = config_.targeting;
   const Eigen::Matrix3d& I_J = estimator_fallback_ ? tc.fallback_J : estimator_->J();
-  const Eigen::Vector3d singular = linalg::singular_values(I_J);
+  Eigen::Vector3d singular;  // from the inverse's own decomposition
+  // (R^T J R)^-1 = R^T J^-1 R: the inverse maps like J itself.
+  O_J_inverse_ = frame_.J_to_base(clamped_inverse(I_J, tc.min_singular_value, &singular));
   J_invertible_ = singular.allFinite() && singular(2) >= tc.min_singular_value;
   O_J_ = frame_.J_to_base(I_J);
-  // (R^T J R)^-1 = R^T J^-1 R: the inverse maps like J itself.
-  O_J_inverse_ = frame_.J_to_base(clamped_inverse(I_J, tc.min_singular_value));
   record_.I_J = I_J;
 }
 

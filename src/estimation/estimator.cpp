@@ -57,7 +57,9 @@ double frobenius_condition_number(const Eigen::Matrix3d& J) noexcept {
   return J.norm() * c.norm() / std::abs(det);
 }
 
-Eigen::Matrix3d clamped_inverse(const Eigen::Matrix3d& J, double min_singular_value) noexcept {
+Eigen::Matrix3d clamped_inverse(const Eigen::Matrix3d& J, double min_singular_value,
+                                Eigen::Vector3d* singular_values_out) noexcept {
+  if (singular_values_out) singular_values_out->setConstant(kNaN);
   if (!J.allFinite() || !positive_finite(min_singular_value)) return Eigen::Matrix3d::Zero();
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
@@ -65,6 +67,7 @@ Eigen::Matrix3d clamped_inverse(const Eigen::Matrix3d& J, double min_singular_va
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
   const Eigen::JacobiSVD<Eigen::Matrix3d, Eigen::NoQRPreconditioner> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  if (singular_values_out) *singular_values_out = svd.singularValues();
   const Eigen::Vector3d inverse_values = svd.singularValues().cwiseMax(min_singular_value).cwiseInverse();
   Eigen::Matrix3d result = svd.matrixV() * inverse_values.asDiagonal() * svd.matrixU().transpose();
 #if defined(__GNUC__) && !defined(__clang__)

@@ -387,6 +387,14 @@ TEST(SafeInverse, ExactWhenWellConditionedBoundedOtherwise) {
   EXPECT_NEAR(inverse(2, 2), 1.0 / -0.3, 1e-12);                                   // untouched elsewhere
   EXPECT_EQ(clamped_inverse(Matrix3d::Constant(kNaN)), Matrix3d::Zero());
   EXPECT_EQ(clamped_inverse(coupled_J(), 0.0), Matrix3d::Zero());
+  // The singular values it reports are J's (from the same decomposition).
+  Vector3d singular;
+  clamped_inverse(nearly_singular, kSafeInverseMinSingularValue, &singular);
+  EXPECT_LT((singular - Vector3d(1.0, 0.3, 0.01)).cwiseAbs().maxCoeff(), 1e-15);
+  clamped_inverse(coupled_J(), kSafeInverseMinSingularValue, &singular);
+  EXPECT_LT((singular - linalg::singular_values(coupled_J())).cwiseAbs().maxCoeff(), 1e-14);
+  clamped_inverse(Matrix3d::Constant(kNaN), kSafeInverseMinSingularValue, &singular);
+  EXPECT_TRUE(singular.array().isNaN().all());
 }
 
 // ------------------------------------------------------------------ run-time swap

@@ -111,8 +111,10 @@ inline Eigen::Matrix3d paper_fixed_rcm_J() { return Eigen::Vector3d(-1.55, 1.0, 
 /// max(s_i, min_singular_value)) U^T. Equal to J^-1 when every s_i >=
 /// min_singular_value; otherwise ||result||_2 = 1 / min_singular_value. A
 /// non-finite J or min_singular_value <= 0 gives the zero matrix (no motion).
-Eigen::Matrix3d clamped_inverse(const Eigen::Matrix3d& J,
-                                double min_singular_value = kSafeInverseMinSingularValue) noexcept;
+/// singular_values_out (optional) receives J's singular values, largest first
+/// (NaN for a non-finite J), from the same decomposition.
+Eigen::Matrix3d clamped_inverse(const Eigen::Matrix3d& J, double min_singular_value = kSafeInverseMinSingularValue,
+                                Eigen::Vector3d* singular_values_out = nullptr) noexcept;
 
 /// Frobenius condition number ||J||_F ||J^-1||_F (+inf when singular or non-finite).
 double frobenius_condition_number(const Eigen::Matrix3d& J) noexcept;
