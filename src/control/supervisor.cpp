@@ -284,7 +284,6 @@ void Supervisor::attach_estimator(JacobianEstimator* estimator) noexcept {
   estimator_ = estimator;
   ticks_since_estimate_ = 0;
   estimator_failures_in_a_row_ = 0;
-  estimator_fallback_ = false;
   if (estimator_) {
     estimator_->begin_sequence();
     refresh_jacobian();
@@ -304,7 +303,7 @@ void Supervisor::capture_insertion_frame() { set_insertion_frame(InsertionFrame:
 void Supervisor::refresh_jacobian() noexcept {
   if (!estimator_) return;
   const TargetingConfig& tc = config_.targeting;
-  const Eigen::Matrix3d& I_J = estimator_fallback_ ? tc.fallback_J : estimator_->J();
+  const Eigen::Matrix3d& I_J = estimator_fallback() ? tc.fallback_J : estimator_->J();
   Eigen::Vector3d singular;  // from the inverse's own decomposition
   // (R^T J R)^-1 = R^T J^-1 R: the inverse maps like J itself.
   O_J_inverse_ = frame_.J_to_base(clamped_inverse(I_J, tc.min_singular_value, &singular));
@@ -321,10 +320,9 @@ void Supervisor::run_estimator() noexcept {
   // Staleness: the estimate is kept up while samples are used or merely too
   // small; rejected or reverted samples in a row mean it is not.
   const bool failed = status == EstimatorStatus::kRejected || status == EstimatorStatus::kReverted;
+  const bool was_stale = estimator_fallback();
   estimator_failures_in_a_row_ = failed ? estimator_failures_in_a_row_ + 1 : 0;
-  const bool stale = estimator_failures_in_a_row_ > config_.targeting.estimator_stale_periods;
-  const bool fallback_changed = stale != estimator_fallback_;
-  estimator_fallback_ = stale;
+  const bool fallback_changed = estimator_fallback() != was_stale;
   if (status == EstimatorStatus::kUpdated) {
     ++estimator_updates_;
     if (move_active()) ++move_.estimator_updates;
@@ -383,7 +381,6 @@ CommandStatus Supervisor::start_tip_move(const TipMoveRequest& request) {
   tip_setpoint_.set_goal(request.O_T_target);
   tip_law_.reset();
   dwell_s_ = 0.0;
-  within_half_mm_ = false;
   return CommandStatus::kAccepted;
 }
 
@@ -402,13 +399,11 @@ void Supervisor::update_move(double t_s, double dt_s) noexcept {
   const TargetingConfig& tc = config_.targeting;
   const double elapsed = t_s - move_.t_start_s;
   const double tip_error = (move_.O_T_target - record_.O_T).norm();
-  if (tip_error <= 0.5e-3) {
-    if (!within_half_mm_) move_.time_to_half_mm_s = elapsed;
-    within_half_mm_ = true;
-  } else {
-    within_half_mm_ = false;
+  // The time it came within 0.5 mm for good: NaN while outside.
+  if (tip_error > 0.5e-3)
     move_.time_to_half_mm_s = std::numeric_limits<double>::quiet_NaN();
-  }
+  else if (std::isnan(move_.time_to_half_mm_s))
+    move_.time_to_half_mm_s = elapsed;
   if (!J_invertible_) return end_move(MoveOutcome::kIllConditioned, t_s);
   bool within = false;
   if (move_.law == TipLaw::kOpenLoop) {
@@ -456,7 +451,7 @@ void Supervisor::finish_tick(TickStatus status) noexcept {
   record_.fault = fault_;
   record_.status = status;
   record_.move = move_.outcome;
-  record_.estimator_fallback = estimator_fallback_;
+  record_.estimator_fallback = estimator_fallback();
   record_.brakes_engaged = state_.brakes_engaged;
   record_.brake_failure = brake_failure_;
   recorder_.push(record_);

@@ -82,7 +82,9 @@ class Supervisor {
   std::uint64_t estimator_updates() const noexcept { return estimator_updates_; }
   /// True while the estimator is stale (targeting.estimator_stale_periods failed
   /// calls in a row) and targeting uses targeting.fallback_J.
-  bool estimator_fallback() const noexcept { return estimator_fallback_; }
+  bool estimator_fallback() const noexcept {
+    return estimator_failures_in_a_row_ > config_.targeting.estimator_stale_periods;
+  }
   /// Ticks that came later than the watchdog's overrun tolerance, in total.
   std::uint64_t overruns() const noexcept { return overruns_; }
   /// The brakes were asked to engage and did not report engaged in time.
@@ -142,7 +144,6 @@ class Supervisor {
   Eigen::Matrix3d O_J_inverse_ = Eigen::Matrix3d::Identity();
   bool J_invertible_ = true;
   int estimator_failures_in_a_row_ = 0;
-  bool estimator_fallback_ = false;
   // monitoring
   Eigen::Matrix<double, 6, 1> q_previous_reading_ = Eigen::Matrix<double, 6, 1>::Zero();
   bool has_previous_reading_ = false;
@@ -160,7 +161,6 @@ class Supervisor {
   SetpointGenerator tip_setpoint_;
   WristImpedanceLaw tip_law_;  // Eq. 18's PI + damping, on the tip error mapped to W
   double dwell_s_ = 0.0;
-  bool within_half_mm_ = false;
   WorkspaceCheck last_workspace_check_ = WorkspaceCheck::kInside;
   double t_last_ = 0.0;
   bool has_last_t_ = false;
