@@ -25,6 +25,8 @@
 #include "freewrist/rt/tick_timing.hpp"
 #include "freewrist/sim/tissue.hpp"
 
+#include "fixtures.hpp"
+
 namespace {
 
 using namespace freewrist;
@@ -51,24 +53,10 @@ void BM_TickDistribution_Controller(benchmark::State& state) {
 }
 BENCHMARK(BM_TickDistribution_Controller)->Iterations(1)->Unit(benchmark::kMillisecond);
 
-std::shared_ptr<TissueEnvironment> two_rings() {
-  const Eigen::Vector3d W0 = Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad());
-  const Eigen::Vector3d u = NominalPose::probe_axis_in_base();
-  auto env = std::make_shared<TissueEnvironment>(TissueEnvironmentConfig{});
-  for (double depth : {0.18, 0.22}) {
-    RingConfig ring;
-    ring.name = depth < 0.2 ? "front" : "back";
-    ring.anchor.rest_point_m = W0 + depth * u;
-    ring.law.stiffness_n_m = Eigen::Vector3d(400.0, 0.0, 400.0).asDiagonal();
-    env->add_ring(ring);
-  }
-  return env;
-}
-
 void BM_TickDistribution_SimulatedTissueEstimator(benchmark::State& state) {
   // The tick as the simulated session runs it: SimBackend physics and the
   // tissue equilibrium inside read(), Broyden every 10 ticks.
-  SimSession session(SimBackendConfig{}, ApolloModel{}, ControllerConfig{}, two_rings());
+  SimSession session(SimBackendConfig{}, ApolloModel{}, ControllerConfig{}, bench::two_rings());
   auto broyden = std::make_shared<BroydenEstimator>(Eigen::Vector3d(-0.25, 1.0, -0.25).asDiagonal());
   session.supervisor().attach_estimator(broyden);
   session.enable();

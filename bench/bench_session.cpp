@@ -11,23 +11,11 @@
 #include "freewrist/sim/scenario_file.hpp"
 #include "freewrist/sim/tissue.hpp"
 
+#include "fixtures.hpp"
+
 namespace {
 
 using namespace freewrist;
-
-std::shared_ptr<WristEnvironment> two_rings() {
-  // foam_phantom-like: two faces 4 cm apart around the orifice 0.2 m from W.
-  const Eigen::Vector3d W0 = Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad());
-  const Eigen::Vector3d u = NominalPose::probe_axis_in_base();
-  auto env = std::make_shared<TissueEnvironment>(TissueEnvironmentConfig{});
-  for (double depth : {0.18, 0.22}) {
-    RingConfig ring;
-    ring.anchor.rest_point_m = W0 + depth * u;
-    ring.law.stiffness_n_m = Eigen::Vector3d(400.0, 0.0, 400.0).asDiagonal();
-    env->add_ring(ring);
-  }
-  return env;
-}
 
 void run_session(benchmark::State& state, std::shared_ptr<WristEnvironment> env, bool with_estimator, bool moving) {
   SimSession session(SimBackendConfig{}, ApolloModel{}, ControllerConfig{}, env);
@@ -55,7 +43,7 @@ void run_session(benchmark::State& state, std::shared_ptr<WristEnvironment> env,
 void BM_SessionFreeSpaceNoEstimator(benchmark::State& state) { run_session(state, nullptr, false, true); }
 BENCHMARK(BM_SessionFreeSpaceNoEstimator)->Unit(benchmark::kMillisecond);
 
-void BM_SessionTissueWithEstimator(benchmark::State& state) { run_session(state, two_rings(), true, true); }
+void BM_SessionTissueWithEstimator(benchmark::State& state) { run_session(state, bench::two_rings(), true, true); }
 BENCHMARK(BM_SessionTissueWithEstimator)->Unit(benchmark::kMillisecond);
 
 // The vagina scenario file (two anisotropic wall rings with creep, the cervix
