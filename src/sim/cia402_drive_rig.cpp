@@ -10,10 +10,6 @@ SimBackendConfig drive_quantized(SimBackendConfig plant) {
   return plant;
 }
 
-std::int64_t round_counts(double angle, double rad_per_count) noexcept {
-  return static_cast<std::int64_t>(std::llround(angle / rad_per_count));
-}
-
 }  // namespace
 
 SimulatedDriveRig::SimulatedDriveRig(InProcessCanBus& bus, const Cia402Config& config, const SimBackendConfig& plant,
@@ -26,9 +22,7 @@ SimulatedDriveRig::SimulatedDriveRig(InProcessCanBus& bus, const Cia402Config& c
   physics_->set_brakes(true);
   physics_->read(0.0, measured_);
   for (int i = 0; i < kNumActiveJoints; ++i) {
-    bool aux = false;
-    for (const Cia402WristEncoderConfig& w : config_.wrist)
-      aux = aux || (w.source == WristEncoderSource::kDriveAux && w.drive == i);
+    const bool aux = config_.aux_wrist_of(i) >= 0;
     drives_[static_cast<std::size_t>(i)] = std::make_unique<SimulatedCia402Drive>(
         static_cast<std::uint8_t>(config_.drives[static_cast<std::size_t>(i)].node_id), port_, aux);
   }
@@ -90,17 +84,11 @@ void SimulatedDriveRig::sample() noexcept {
   for (int i = 0; i < kNumActiveJoints; ++i) {
     SimulatedCia402Drive& d = *drives_[static_cast<std::size_t>(i)];
     const Cia402DriveConfig& c = config_.drives[static_cast<std::size_t>(i)];
-    const double r = c.rad_per_count();
-    const std::int64_t position = c.position_offset_counts + c.direction * round_counts(measured_.q_active(i), r);
-    const std::int64_t velocity = c.direction * round_counts(physics_->true_qd_active()(i), r);
+    const std::int64_t position = c.position_counts(measured_.q_active(i));
+    const std::int64_t velocity = c.velocity_counts(physics_->true_qd_active()(i));
     const long torque = std::lround(c.direction * physics_->applied_torque()(i) / c.joint_nm_per_permille());
-    std::int64_t aux = 0;
-    for (int w = 0; w < kNumPassiveJoints; ++w) {
-      const Cia402WristEncoderConfig& wc = config_.wrist[static_cast<std::size_t>(w)];
-      if (wc.source != WristEncoderSource::kDriveAux || wc.drive != i) continue;
-      const std::int64_t counts = wc.offset_counts + wc.direction * round_counts(measured_.q_passive(w), wc.rad_per_count());
-      aux = ((counts % wc.counts_per_rev) + wc.counts_per_rev) % wc.counts_per_rev;
-    }
+    const int w = config_.aux_wrist_of(i);
+    const std::int64_t aux = w < 0 ? 0 : config_.wrist[static_cast<std::size_t>(w)].counts(measured_.q_passive(w));
     d.set_actual_values(static_cast<std::int32_t>(position), static_cast<std::int32_t>(velocity),
                         static_cast<std::int16_t>(torque), static_cast<std::int32_t>(aux));
   }
@@ -108,8 +96,7 @@ void SimulatedDriveRig::sample() noexcept {
     SimulatedCia406Encoder* e = encoders_[static_cast<std::size_t>(w)].get();
     if (e == nullptr) continue;
     const Cia402WristEncoderConfig& wc = config_.wrist[static_cast<std::size_t>(w)];
-    const std::int64_t counts = wc.offset_counts + wc.direction * round_counts(measured_.q_passive(w), wc.rad_per_count());
-    e->set_position(static_cast<std::uint32_t>(((counts % wc.counts_per_rev) + wc.counts_per_rev) % wc.counts_per_rev));
+    e->set_position(static_cast<std::uint32_t>(wc.counts(measured_.q_passive(w))));
   }
 }
 

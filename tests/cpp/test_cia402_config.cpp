@@ -2,6 +2,7 @@
 // name the file, the line, the field and the reason.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -98,6 +99,49 @@ TEST(Cia402Config, TheApolloFileIsTheBuiltInDefaultAndFitsTheModel) {
   EXPECT_NEAR(load.bits_per_period, 961.0, 0.5);
   EXPECT_LT(load.nominal(), 1.0);
   EXPECT_GT(load.worst_case(), 1.0);
+}
+
+TEST(Cia402Config, CountsAndAnglesShareOneConvention) {
+  Cia402DriveConfig d;
+  d.direction = -1;
+  d.position_offset_counts = 12345;
+  const double r = d.rad_per_count();
+  for (double q : {0.0, 0.7, -1.3, 2.9}) {
+    const std::int64_t c = d.position_counts(q);
+    EXPECT_EQ(c, 12345 - std::llround(q / r)) << q;
+    EXPECT_NEAR(d.position_rad(c), q, 0.5 * r) << q;  // back within half a count
+    EXPECT_NEAR(d.velocity_rad_s(d.velocity_counts(q)), q, 0.5 * r) << q;
+  }
+  EXPECT_EQ(d.velocity_counts(10 * r), -10);
+
+  Cia402WristEncoderConfig w;
+  w.counts_per_rev = 1000;
+  w.offset_counts = 990;
+  w.direction = -1;
+  const double wr = w.rad_per_count();
+  for (double q : {0.0, 0.1, -0.1, 3.0, -3.0}) {
+    const std::int64_t c = w.counts(q);
+    EXPECT_GE(c, 0);
+    EXPECT_LT(c, 1000);  // single-turn: wraps past the offset
+    EXPECT_NEAR(w.angle_rad(c), q, 0.5 * wr) << q;
+  }
+  EXPECT_EQ(w.counts(0.0), 990);
+  EXPECT_EQ(w.counts(-20 * wr), 10);  // 990 + 20 wraps to 10
+
+  const Cia402Config apollo = Cia402Config::apollo();
+  int on_drives = 0;
+  for (int drive = 0; drive < 3; ++drive) {
+    const int wrist = apollo.aux_wrist_of(drive);
+    if (wrist >= 0) {
+      ++on_drives;
+      EXPECT_EQ(apollo.wrist[wrist].source, WristEncoderSource::kDriveAux);
+      EXPECT_EQ(apollo.wrist[wrist].drive, drive);
+    }
+  }
+  EXPECT_EQ(on_drives, 3);  // Apollo: each wrist encoder on a drive's auxiliary input
+  Cia402Config none = apollo;
+  for (Cia402WristEncoderConfig& e : none.wrist) e.source = WristEncoderSource::kCia406;
+  for (int drive = 0; drive < 3; ++drive) EXPECT_EQ(none.aux_wrist_of(drive), -1);
 }
 
 TEST(Cia402Config, MissingFieldNamesFileLineSectionAndKey) {

@@ -23,14 +23,6 @@ double now_s() {
 
 int ceil_div(long long a, long long b) { return static_cast<int>((a + b - 1) / b); }
 
-/// Signed difference of two single-turn counts wrapped into [-half, half).
-std::int64_t wrap_counts(std::int64_t counts, std::int64_t per_rev) {
-  std::int64_t c = counts % per_rev;
-  if (c < 0) c += per_rev;
-  if (c >= (per_rev + 1) / 2) c -= per_rev;
-  return c;
-}
-
 }  // namespace
 
 const char* to_string(Cia402FaultKind kind) {
@@ -318,20 +310,16 @@ bool Cia402Backend::do_read(double t_s, JointState& state) noexcept {
   for (int i = 0; i < kNumActiveJoints; ++i) {
     const Cia402DriveConfig& d = config_.drives[static_cast<std::size_t>(i)];
     const Node& n = nodes_[static_cast<std::size_t>(drive_node_[static_cast<std::size_t>(i)])];
-    const double sign = static_cast<double>(d.direction);
-    state.q_active(i) = sign * static_cast<double>(static_cast<std::int64_t>(n.position) - d.position_offset_counts) *
-                        d.rad_per_count();
-    state.qd_active(i) = sign * static_cast<double>(n.velocity) * d.rad_per_count();
-    state.tau_active(i) = sign * static_cast<double>(n.torque) * d.joint_nm_per_permille();
+    state.q_active(i) = d.position_rad(n.position);
+    state.qd_active(i) = d.velocity_rad_s(n.velocity);
+    state.tau_active(i) = static_cast<double>(d.direction) * static_cast<double>(n.torque) * d.joint_nm_per_permille();
   }
   for (int i = 0; i < kNumPassiveJoints; ++i) {
     const Cia402WristEncoderConfig& w = config_.wrist[static_cast<std::size_t>(i)];
     const Node& n = nodes_[static_cast<std::size_t>(wrist_node_[static_cast<std::size_t>(i)])];
     const std::int64_t raw = n.role == Role::kDrive ? static_cast<std::int64_t>(n.aux_position)
                                                      : static_cast<std::int64_t>(n.encoder_value);
-    state.q_passive(i) =
-        static_cast<double>(w.direction) * static_cast<double>(wrap_counts(raw - w.offset_counts, w.counts_per_rev)) *
-        w.rad_per_count();
+    state.q_passive(i) = w.angle_rad(raw);
   }
   // The drives hold their brakes whenever they are not in OPERATION ENABLED.
   state.brakes_engaged = brakes_commanded_ || !all_drives_in(DriveState::kOperationEnabled);

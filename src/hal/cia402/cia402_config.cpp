@@ -61,15 +61,44 @@ int stuff_of(int bytes) { return (34 + 8 * bytes - 1) / 4; }
 
 }  // namespace
 
-double Cia402DriveConfig::rad_per_count() const {
+double Cia402DriveConfig::rad_per_count() const noexcept {
   return kTwoPi / (static_cast<double>(encoder_counts_per_motor_rev) * gear_ratio);
 }
 
-double Cia402DriveConfig::joint_nm_per_permille() const {
+std::int64_t Cia402DriveConfig::position_counts(double q_rad) const noexcept {
+  return position_offset_counts + direction * static_cast<std::int64_t>(std::llround(q_rad / rad_per_count()));
+}
+
+double Cia402DriveConfig::position_rad(std::int64_t counts) const noexcept {
+  return static_cast<double>(direction) * static_cast<double>(counts - position_offset_counts) * rad_per_count();
+}
+
+std::int64_t Cia402DriveConfig::velocity_counts(double qd_rad_s) const noexcept {
+  return direction * static_cast<std::int64_t>(std::llround(qd_rad_s / rad_per_count()));
+}
+
+double Cia402DriveConfig::velocity_rad_s(std::int64_t counts_per_s) const noexcept {
+  return static_cast<double>(direction) * static_cast<double>(counts_per_s) * rad_per_count();
+}
+
+double Cia402DriveConfig::joint_nm_per_permille() const noexcept {
   return static_cast<double>(rated_torque_mnm) * gear_ratio * 1e-6;
 }
 
-double Cia402WristEncoderConfig::rad_per_count() const { return kTwoPi / static_cast<double>(counts_per_rev); }
+double Cia402WristEncoderConfig::rad_per_count() const noexcept { return kTwoPi / static_cast<double>(counts_per_rev); }
+
+std::int64_t Cia402WristEncoderConfig::counts(double q_rad) const noexcept {
+  const std::int64_t c = offset_counts + direction * static_cast<std::int64_t>(std::llround(q_rad / rad_per_count()));
+  return ((c % counts_per_rev) + counts_per_rev) % counts_per_rev;
+}
+
+double Cia402WristEncoderConfig::angle_rad(std::int64_t reading) const noexcept {
+  // Signed difference from the offset, wrapped into [-half, half) of a turn.
+  std::int64_t c = (reading - offset_counts) % counts_per_rev;
+  if (c < 0) c += counts_per_rev;
+  if (c >= (counts_per_rev + 1) / 2) c -= counts_per_rev;
+  return static_cast<double>(direction) * static_cast<double>(c) * rad_per_count();
+}
 
 Cia402Config Cia402Config::apollo() {
   Cia402Config c;
@@ -115,6 +144,14 @@ std::string Cia402Config::where(const std::string& section, const std::string& k
   return os.str();
 }
 
+int Cia402Config::aux_wrist_of(int drive) const noexcept {
+  for (int w = 0; w < kNumPassiveJoints; ++w) {
+    const Cia402WristEncoderConfig& c = wrist[static_cast<std::size_t>(w)];
+    if (c.source == WristEncoderSource::kDriveAux && c.drive == drive) return w;
+  }
+  return -1;
+}
+
 Cia402BusLoad Cia402Config::bus_load() const {
   Cia402BusLoad load;
   double bits = bits_of(0);
@@ -125,9 +162,7 @@ Cia402BusLoad Cia402Config::bus_load() const {
   };
   int nodes = 0;
   for (int i = 0; i < kNumActiveJoints; ++i) {
-    bool aux = false;
-    for (const Cia402WristEncoderConfig& w : wrist)
-      if (w.source == WristEncoderSource::kDriveAux && w.drive == i) aux = true;
+    const bool aux = aux_wrist_of(i) >= 0;
     add(4, 1.0);            // RPDO1: controlword + target torque
     add(8, 1.0);            // TPDO1: statusword + position + torque
     add(aux ? 8 : 4, 1.0);  // TPDO2: velocity (+ auxiliary position)

@@ -32,9 +32,16 @@ struct Cia402DriveConfig {
   std::int64_t position_offset_counts = 0;       // counts at q = 0
 
   /// Joint radians per encoder count: 2 pi / (counts per motor rev x gear).
-  double rad_per_count() const;
+  double rad_per_count() const noexcept;
   /// Joint torque of 1 per mille of rated torque: rated x gear / 1e6 (N m).
-  double joint_nm_per_permille() const;
+  double joint_nm_per_permille() const noexcept;
+
+  // The drive's counts <-> the joint (one convention for the backend and the
+  // simulated drives): counts = offset + direction * q / rad_per_count.
+  std::int64_t position_counts(double q_rad) const noexcept;
+  double position_rad(std::int64_t counts) const noexcept;
+  std::int64_t velocity_counts(double qd_rad_s) const noexcept;  // counts/s
+  double velocity_rad_s(std::int64_t counts_per_s) const noexcept;
 };
 
 enum class WristEncoderSource : int {
@@ -51,7 +58,11 @@ struct Cia402WristEncoderConfig {
   int direction = 1;
   std::int64_t offset_counts = 0;
 
-  double rad_per_count() const;
+  double rad_per_count() const noexcept;
+  /// The single-turn reading, in [0, counts_per_rev), of joint angle q.
+  std::int64_t counts(double q_rad) const noexcept;
+  /// The joint angle of a reading, wrapped into [-pi, pi).
+  double angle_rad(std::int64_t counts) const noexcept;
 };
 
 /// Bus load of one SYNC period, from the frame sizes (CAN 2.0A: 47 + 8 n bits,
@@ -94,6 +105,8 @@ struct Cia402Config {
   static Cia402Config apollo();
 
   double sync_period_s() const { return sync_period_us * 1e-6; }
+  /// The wrist joint (0..2) whose encoder is drive `drive`'s auxiliary input, or -1.
+  int aux_wrist_of(int drive) const noexcept;
   /// Throws ConfigError naming file, line, field and reason.
   void validate() const;
   /// Also checks the drives against the robot model: counts per joint
