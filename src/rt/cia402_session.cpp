@@ -13,19 +13,23 @@ const Cia402Config& checked(const Cia402Config& config, const ApolloModel& model
 
 }  // namespace
 
+Cia402SimStack::Cia402SimStack(const Cia402Config& config, const SimBackendConfig& plant, const ApolloModel& model,
+                               std::shared_ptr<WristEnvironment> environment, RigTiming timing)
+    : rig(bus, checked(config, model), plant, std::move(environment), timing),
+      port(bus.add_port(1024)),
+      backend(config, port) {}
+
 Cia402SimSession::Cia402SimSession(const Cia402Config& config, const SimBackendConfig& plant,
                                    const ApolloModel& controller_model, const ControllerConfig& controller_config,
                                    std::shared_ptr<WristEnvironment> environment, RigTiming timing)
-    : rig_(bus_, checked(config, controller_model), plant, std::move(environment), timing),
-      port_(bus_.add_port(1024)),
-      backend_(config, port_),
-      supervisor_(backend_, controller_model, controller_config) {}
+    : stack_(config, plant, controller_model, std::move(environment), timing),
+      supervisor_(stack_.backend, controller_model, controller_config) {}
 
 TickStatus Cia402SimSession::tick() noexcept {
   ++tick_index_;
   t_s_ = static_cast<double>(tick_index_) * period_s();
   const TickStatus status = supervisor_.tick(t_s_);
-  rig_.finish_period();
+  stack_.finish_period();
   return status;
 }
 
@@ -49,29 +53,23 @@ Trajectory Cia402SimSession::run(Eigen::Index n_ticks, const Eigen::Ref<const Ma
 
 void Cia402SimSession::run_into(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force,
                                 Trajectory& out, Eigen::Index offset) {
+  check_run_arguments("Cia402SimSession", n_ticks, O_external_force, out, offset);
   const Eigen::Index rows = O_external_force.rows();
-  if (rows != 0 && rows != 1 && rows != n_ticks)
-    throw ConfigError("Cia402SimSession.run: external force must have 0, 1 or n_ticks (" + std::to_string(n_ticks) +
-                      ") rows, got " + std::to_string(rows));
-  if (!O_external_force.allFinite()) throw ConfigError("Cia402SimSession.run: external force must be finite");
-  if (offset < 0 || offset + n_ticks > out.size())
-    throw ConfigError("Cia402SimSession.run_into: the trajectory is too short for offset + n_ticks");
-  SimBackend& physics = rig_.physics();
+  SimBackend& physics = stack_.rig.physics();
   for (Eigen::Index k = 0; k < n_ticks; ++k) {
     // With kEndOfPeriod this tick's SYNC runs the period that ends at the
     // next tick: it gets the next row's force (the period ending at this tick
     // ran at the previous tick's SYNC, with the force set then).
-    const bool ahead = rig_.timing() == RigTiming::kEndOfPeriod;
+    const bool ahead = stack_.rig.timing() == RigTiming::kEndOfPeriod;
     if (rows == 1 || rows == n_ticks) {
       const Eigen::Index row = rows == 1 ? 0 : (ahead ? std::min(k + 1, n_ticks - 1) : k);
       physics.set_external_wrist_force(O_external_force.row(row).transpose());
     }
     // The ground truth at the tick's time: with kEndOfPeriod the SYNC of this
     // tick's write already runs the physics to the next tick, so take it before.
-    const bool before = ahead;
     Eigen::Vector3d W_true = physics.true_wrist_position(), T_true = physics.true_tip_position();
     tick();
-    if (!before) {
+    if (!ahead) {
       W_true = physics.true_wrist_position();
       T_true = physics.true_tip_position();
     }

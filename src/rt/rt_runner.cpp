@@ -7,9 +7,8 @@
 #include <thread>
 
 #include "freewrist/hal/cia402/cia402_backend.hpp"
-#include "freewrist/sim/cia402_drive_rig.hpp"
-#include "freewrist/hal/cia402/in_process_bus.hpp"
 #include "freewrist/hal/cia402/socketcan_transport.hpp"
+#include "freewrist/rt/cia402_session.hpp"
 #include "freewrist/sim/hand_guide.hpp"
 #include "freewrist/rt/rt_log.hpp"
 
@@ -37,21 +36,18 @@ class SimPlant final : public RtPlant {
 class Cia402SimPlant final : public RtPlant {
  public:
   Cia402SimPlant(const Cia402Config& config, const SimBackendConfig& plant, std::shared_ptr<WristEnvironment> env)
-      : rig_(bus_, config, plant, std::move(env)), port_(bus_.add_port(1024)), backend_(config, port_) {}
+      : stack_(config, plant, plant.plant_model, std::move(env)) {}
   std::string name() const override { return "cia402-sim"; }
-  JointBackend& backend() noexcept override { return backend_; }
-  void after_tick() noexcept override { rig_.finish_period(); }
+  JointBackend& backend() noexcept override { return stack_.backend; }
+  void after_tick() noexcept override { stack_.finish_period(); }
   bool set_external_force(const Eigen::Vector3d& f) noexcept override {
-    rig_.physics().set_external_wrist_force(f);
+    stack_.rig.physics().set_external_wrist_force(f);
     return true;
   }
-  SimBackend* simulation() noexcept override { return &rig_.physics(); }
+  SimBackend* simulation() noexcept override { return &stack_.rig.physics(); }
 
  private:
-  InProcessCanBus bus_;
-  SimulatedDriveRig rig_;
-  InProcessCanPort& port_;
-  Cia402Backend backend_;
+  Cia402SimStack stack_;
 };
 
 class Cia402CanPlant final : public RtPlant {
@@ -74,10 +70,7 @@ std::int64_t to_ns(double s) { return static_cast<std::int64_t>(std::llround(s *
 std::unique_ptr<RtPlant> make_plant(const std::string& backend, const SimBackendConfig& plant,
                                     std::shared_ptr<WristEnvironment> environment, const Cia402Config& cia402) {
   if (backend == "sim") return std::make_unique<SimPlant>(plant, std::move(environment));
-  if (backend == "cia402-sim") {
-    cia402.validate_against(plant.plant_model);
-    return std::make_unique<Cia402SimPlant>(cia402, plant, std::move(environment));
-  }
+  if (backend == "cia402-sim") return std::make_unique<Cia402SimPlant>(cia402, plant, std::move(environment));
   const std::string prefix = "cia402:";
   if (backend.compare(0, prefix.size(), prefix) == 0) {
     const std::string interface_name = backend.substr(prefix.size());

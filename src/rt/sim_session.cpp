@@ -4,6 +4,19 @@
 
 namespace freewrist {
 
+void check_run_arguments(const char* owner, Eigen::Index n_ticks,
+                         const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force, const Trajectory& out,
+                         Eigen::Index offset) {
+  const std::string who(owner);
+  const Eigen::Index rows = O_external_force.rows();
+  if (rows != 0 && rows != 1 && rows != n_ticks)
+    throw ConfigError(who + ".run: external force must have 0, 1 or n_ticks (" + std::to_string(n_ticks) +
+                      ") rows, got " + std::to_string(rows));
+  if (!O_external_force.allFinite()) throw ConfigError(who + ".run: external force must be finite");
+  if (offset < 0 || offset + n_ticks > out.size())
+    throw ConfigError(who + ".run_into: the trajectory is too short for offset + n_ticks");
+}
+
 void Trajectory::resize(Eigen::Index n) {
   TickRecords::resize(n);
   for (MatrixX3dRowMajor* m : {&O_W_true, &O_T_true, &O_external_force}) m->resize(n, 3);
@@ -53,13 +66,8 @@ Trajectory SimSession::run_until_move_ends(Eigen::Index max_ticks) {
 
 void SimSession::run_into(Eigen::Index n_ticks, const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force,
                           Trajectory& out, Eigen::Index offset) {
+  check_run_arguments("SimSession", n_ticks, O_external_force, out, offset);
   const Eigen::Index rows = O_external_force.rows();
-  if (rows != 0 && rows != 1 && rows != n_ticks)
-    throw ConfigError("SimSession.run: external force must have 0, 1 or n_ticks (" + std::to_string(n_ticks) +
-                      ") rows, got " + std::to_string(rows));
-  if (!O_external_force.allFinite()) throw ConfigError("SimSession.run: external force must be finite");
-  if (offset < 0 || offset + n_ticks > out.size())
-    throw ConfigError("SimSession.run_into: the trajectory is too short for offset + n_ticks");
   const double dt = period_s();
   for (Eigen::Index k = 0; k < n_ticks; ++k) {
     if (rows == 1 || rows == n_ticks)

@@ -15,6 +15,21 @@
 
 namespace freewrist {
 
+/// The simulated CiA 402 stack: an in-process bus, the simulated drives around
+/// the arm physics on one port, and the Cia402Backend on another. Call
+/// finish_period() after each tick (the rig's SYNC bookkeeping).
+struct Cia402SimStack {
+  /// Throws ConfigError; the configuration is also checked against `model`.
+  Cia402SimStack(const Cia402Config& config, const SimBackendConfig& plant, const ApolloModel& model,
+                 std::shared_ptr<WristEnvironment> environment, RigTiming timing = RigTiming::kEndOfPeriod);
+  void finish_period() noexcept { rig.finish_period(); }
+
+  InProcessCanBus bus;
+  SimulatedDriveRig rig;
+  InProcessCanPort& port;
+  Cia402Backend backend;
+};
+
 class Cia402SimSession {
  public:
   /// Throws ConfigError (the configuration is also checked against controller_model).
@@ -24,9 +39,9 @@ class Cia402SimSession {
                    std::shared_ptr<WristEnvironment> environment = nullptr,
                    RigTiming timing = RigTiming::kEndOfPeriod);
 
-  InProcessCanBus& bus() { return bus_; }
-  SimulatedDriveRig& rig() { return rig_; }
-  Cia402Backend& backend() { return backend_; }
+  InProcessCanBus& bus() { return stack_.bus; }
+  SimulatedDriveRig& rig() { return stack_.rig; }
+  Cia402Backend& backend() { return stack_.backend; }
   Supervisor& supervisor() { return supervisor_; }
   double time_s() const { return t_s_; }
   double period_s() const { return supervisor_.config().period_s; }
@@ -51,10 +66,7 @@ class Cia402SimSession {
   long long ticks_until_fault(long long max_ticks) noexcept;
 
  private:
-  InProcessCanBus bus_;
-  SimulatedDriveRig rig_;
-  InProcessCanPort& port_;
-  Cia402Backend backend_;
+  Cia402SimStack stack_;
   Supervisor supervisor_;
   double t_s_ = 0.0;
   long long tick_index_ = 0;

@@ -28,6 +28,13 @@ struct Trajectory : TickRecords {
              const Eigen::Vector3d& O_T_true, const Eigen::Vector3d& O_external_force) noexcept;
 };
 
+/// The checks of a batch run's arguments (SimSession, Cia402SimSession): the
+/// force profile has 0, 1 or n_ticks rows and is finite, and out holds
+/// offset + n_ticks rows. Throws ConfigError naming `owner`.
+void check_run_arguments(const char* owner, Eigen::Index n_ticks,
+                         const Eigen::Ref<const MatrixX3dRowMajor>& O_external_force, const Trajectory& out,
+                         Eigen::Index offset);
+
 class SimSession {
  public:
   /// controller_model is what the controller believes; backend_config holds the
