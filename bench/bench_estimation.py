@@ -41,7 +41,8 @@ def make_log(n, seed=0):
     return W, T
 
 
-def best_of(fn, repeats):
+def best_of(fn, repeats: int = 3) -> float:
+    """The shortest of `repeats` wall times of fn(), s (bench/report.py uses it too)."""
     best = float("inf")
     for _ in range(repeats):
         start = time.perf_counter()

@@ -30,6 +30,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests" / "python"))
 
 import freewrist as fw  # noqa: E402
+from bench_estimation import best_of  # noqa: E402
 
 # ---------------------------------------------------------------- C++
 
@@ -70,15 +71,6 @@ def per_call_ns(fn, n: int, repeats: int = 3) -> float:
         for _ in range(n):
             fn()
         best = min(best, (time.perf_counter_ns() - start) / n)
-    return best
-
-
-def best_of(fn, repeats: int = 3) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
     return best
 
 
