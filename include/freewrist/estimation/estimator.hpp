@@ -43,7 +43,9 @@ enum class EstimatorStatus : std::uint8_t {
   /// LeakyBroydenEstimator).
   kSkipped = 1,
   /// Non-finite input, or a step beyond EstimatorLimits::max_step_m: the
-  /// sample never entered the state; J keeps its value.
+  /// sample never entered the state; J keeps its value but for the time
+  /// updates that need no sample (as for kSkipped: the leak of
+  /// LeakyBroydenEstimator, the Kalman prediction).
   kRejected = 2,
   /// The update would have made J non-finite, ill-conditioned or too large
   /// (EstimatorLimits): the estimator kept its last good J (and covariance).
