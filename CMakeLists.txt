@@ -29,8 +29,8 @@ list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(FreewristDependencies)
 
 # cpptoml (Debian libcpptoml-dev): the header-only TOML parser of the
-# scenario and gains files. A private dependency of the library's sources:
-# no public header includes it, so downstream projects do not need it.
+# scenario and gains files. Private to the config and sim layers: no public
+# header includes it, so downstream projects do not need it.
 find_path(FREEWRIST_CPPTOML_INCLUDE_DIR cpptoml.h)
 if(NOT FREEWRIST_CPPTOML_INCLUDE_DIR)
   message(FATAL_ERROR "cpptoml.h not found: freewrist reads its scenario and gains files with cpptoml. "
@@ -50,20 +50,6 @@ if(FREEWRIST_SANITIZE)
   add_link_options(-fno-sanitize-recover=all)
 endif()
 
-# ---------------------------------------------------------------- the library
-add_library(freewrist STATIC)
-add_library(freewrist::freewrist ALIAS freewrist)
-target_include_directories(freewrist PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(freewrist PUBLIC Eigen3::Eigen freewrist::orocos_kdl)
-target_include_directories(freewrist SYSTEM PRIVATE "${FREEWRIST_CPPTOML_INCLUDE_DIR}")
-# The real-time runner (src/rt) starts its loop and writer threads. Build tree
-# only: with glibc >= 2.34 the installed library needs no pthread flag.
-find_package(Threads REQUIRED)
-target_link_libraries(freewrist PRIVATE $<BUILD_INTERFACE:Threads::Threads>)
-target_compile_features(freewrist PUBLIC cxx_std_17)
-
 add_library(freewrist_warnings INTERFACE)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(freewrist_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
@@ -71,18 +57,66 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
     target_compile_options(freewrist_warnings INTERFACE -Werror)
   endif()
 endif()
-target_link_libraries(freewrist PRIVATE $<BUILD_INTERFACE:freewrist_warnings>)
 
+# ---------------------------------------------------------------- the libraries
+# One static library per layer, each linking only downward (docs/architecture.md):
+#   freewrist::core    model, kinematics, hal (the backend interface), estimation,
+#                      control: all a robot's process needs for the 1 kHz tick
+#   freewrist::cia402  the CiA 402 / CANopen backend and its transports
+#   freewrist::rt      the real-time runner: loop, SPSC rings, log writer, latency
+#   freewrist::config  configuration files: the TOML reader, the gains file
+#   freewrist::sim     the simulated arm, tissue, simulated drives and their rig,
+#                      simulated sessions, scenario files
+#   freewrist::freewrist  all of them
+# A layer that includes a header above it fails tests/cpp/layers (ctest
+# layering), and fails to link wherever that layer is used alone.
+set(FREEWRIST_LAYERS core cia402 rt config sim)
+foreach(layer IN LISTS FREEWRIST_LAYERS)
+  add_library(freewrist_${layer} STATIC)
+  add_library(freewrist::${layer} ALIAS freewrist_${layer})
+  set_target_properties(freewrist_${layer} PROPERTIES EXPORT_NAME ${layer})
+  target_compile_features(freewrist_${layer} PUBLIC cxx_std_17)
+  target_link_libraries(freewrist_${layer} PRIVATE $<BUILD_INTERFACE:freewrist_warnings>)
+endforeach()
+target_include_directories(freewrist_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# KDL builds the kinematic chains inside core's sources; no public header
+# includes it. The chains' private header (src/kinematics/kdl_chains.hpp) is
+# also for the tests and benchmarks that run KDL's solvers as the reference.
+add_library(freewrist_kdl_chains INTERFACE)
+target_include_directories(freewrist_kdl_chains INTERFACE "${CMAKE_CURRENT_SOURCE_DIR}/src/kinematics")
+target_link_libraries(freewrist_kdl_chains INTERFACE freewrist::orocos_kdl)
+target_link_libraries(freewrist_core PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:freewrist_kdl_chains>
+                                     $<INSTALL_INTERFACE:freewrist::orocos_kdl>)
+target_link_libraries(freewrist_cia402 PUBLIC freewrist_core)
+# The runner starts its loop and writer threads. Build tree only: with glibc
+# >= 2.34 the installed library needs no pthread flag.
+find_package(Threads REQUIRED)
+target_link_libraries(freewrist_rt PUBLIC freewrist_core PRIVATE $<BUILD_INTERFACE:Threads::Threads>)
+# The TOML reader (src/config/toml_schema.hpp) is private to config, and used
+# by sim's scenario files through this build-tree-only target.
+add_library(freewrist_toml_reader INTERFACE)
+target_include_directories(freewrist_toml_reader INTERFACE "${CMAKE_CURRENT_SOURCE_DIR}/src/config")
+target_include_directories(freewrist_toml_reader SYSTEM INTERFACE "${FREEWRIST_CPPTOML_INCLUDE_DIR}")
+target_link_libraries(freewrist_config PUBLIC freewrist_core PRIVATE $<BUILD_INTERFACE:freewrist_toml_reader>)
+target_link_libraries(freewrist_sim PUBLIC freewrist_core freewrist_cia402 freewrist_config
+                                    PRIVATE $<BUILD_INTERFACE:freewrist_toml_reader>)
 
-# One folder per area; each lists its own sources (see DESIGN.md §6).
-foreach(area model kinematics hal control estimation sim rt)
+add_library(freewrist INTERFACE)
+add_library(freewrist::freewrist ALIAS freewrist)
+target_link_libraries(freewrist INTERFACE freewrist_core freewrist_cia402 freewrist_rt freewrist_config freewrist_sim)
+
+# One folder per area; each lists its own sources into its layer's target.
+foreach(area model kinematics hal control estimation sim rt config)
   add_subdirectory(src/${area})
 endforeach()
 
 # ---------------------------------------------------------------- install / export
 include(CMakePackageConfigHelpers)
 if(NOT SKBUILD)
-  install(TARGETS freewrist EXPORT freewristTargets
+  install(TARGETS freewrist_core freewrist_cia402 freewrist_rt freewrist_config freewrist_sim freewrist
+    EXPORT freewristTargets
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
     RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
@@ -106,14 +140,12 @@ endif()
 if(FREEWRIST_BUILD_TESTS)
   enable_testing()  # before apps/: freewrist-rt registers tests of its own
 endif()
-if(FREEWRIST_BUILD_RT AND NOT SKBUILD)
-  add_subdirectory(apps)
-endif()
+# apps/ always: its plant factory is also the one of the Python run_rt_session.
+add_subdirectory(apps)
 if(FREEWRIST_BUILD_PYTHON)
   add_subdirectory(bindings)
 endif()
 if(FREEWRIST_BUILD_TESTS)
-  enable_testing()
   add_subdirectory(tests/cpp)
 endif()
 if(FREEWRIST_BUILD_BENCHMARKS)

@@ -1,12 +1,24 @@
 # Executables that link the library the way a robot's real-time process does.
 #
 # freewrist-rt (docs/rt.md): the supervisor, controller and estimator on a
-# backend at 1 kHz. Linking it is all a real-time process needs:
+# backend at 1 kHz. A robot's own real-time process links the layers it uses
+# (docs/architecture.md), e.g.
 #   find_package(freewrist REQUIRED)
-#   target_link_libraries(my_rt_process PRIVATE freewrist::freewrist)
+#   target_link_libraries(my_rt_process PRIVATE freewrist::core freewrist::cia402 freewrist::rt freewrist::config)
+# freewrist-rt also runs the simulated plants, so it links freewrist::freewrist.
+#
+# The plant factory (freewrist_rt/plant.hpp) is a library of its own: the
+# Python run_rt_session (bindings/rt_runner.cpp) and the C++ tests use it too.
+add_library(freewrist_rt_plants STATIC freewrist_rt/plant.cpp)
+target_include_directories(freewrist_rt_plants PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/freewrist_rt")
+target_link_libraries(freewrist_rt_plants PUBLIC freewrist::rt freewrist::sim freewrist::cia402 PRIVATE freewrist_warnings)
+
+if(NOT FREEWRIST_BUILD_RT OR SKBUILD)
+  return()
+endif()
 find_package(Threads REQUIRED)
 add_executable(freewrist-rt freewrist_rt/main.cpp)
-target_link_libraries(freewrist-rt PRIVATE freewrist::freewrist Threads::Threads freewrist_warnings)
+target_link_libraries(freewrist-rt PRIVATE freewrist_rt_plants freewrist::freewrist Threads::Threads freewrist_warnings)
 # Built-in scenarios: from the source tree when run from the build tree; an
 # installed freewrist-rt finds them in <prefix>/share/freewrist/scenarios.
 target_compile_definitions(freewrist-rt PRIVATE

@@ -6,6 +6,8 @@ foreach(source IN LISTS FREEWRIST_BENCH_SOURCES)
   get_filename_component(name "${source}" NAME_WE)
   add_executable(${name} "${source}")
   target_link_libraries(${name} PRIVATE freewrist::freewrist benchmark::benchmark freewrist_warnings)
+  # bench_rt times KDL's own solvers on the library's private chains.
+  target_link_libraries(${name} PRIVATE freewrist_kdl_chains)
   target_compile_definitions(${name} PRIVATE
     FREEWRIST_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/python/freewrist/scenarios/data")
 endforeach()

@@ -6,7 +6,7 @@
 
 #include "freewrist/hal/cia402/can_bits.hpp"
 #include "freewrist/hal/cia402/canopen.hpp"
-#include "freewrist/rt/cia402_session.hpp"
+#include "freewrist/sim/cia402_session.hpp"
 #include "freewrist/hal/cia402/socketcan_transport.hpp"
 
 namespace freewrist {

@@ -2,7 +2,7 @@
 //   - the distribution of one control tick timed tick by tick in C++
 //     (median, p99, p99.9 as counters, in ns): the controller alone on a
 //     ScriptedBackend, and the full simulated tick (physics + tissue + Broyden);
-//   - KDL's own solvers on the chain Kinematics owns (the implementation
+//   - KDL's own solvers on the chains Kinematics is built from (the implementation
 //     before the fixed-size recursions, for the before/after ratio);
 //   - the plant's combined dynamics() against the four separate calls, and
 //     the tick's one-pass kinematics() against its four calls;
@@ -21,19 +21,21 @@
 
 #include "freewrist/estimation/estimation.hpp"
 #include "freewrist/hal/scripted_backend.hpp"
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
+#include "freewrist/rt/latency_histogram.hpp"
 #include "freewrist/rt/tick_timing.hpp"
 #include "freewrist/sim/tissue.hpp"
 
 #include "fixtures.hpp"
+#include "kdl_chains.hpp"
 
 namespace {
 
 using namespace freewrist;
 
 void report_distribution(benchmark::State& state, const Eigen::VectorXd& durations) {
-  const TimingSummary s = summarize_durations(durations);
-  state.counters["median_ns"] = s.median_ns;
+  const LatencySummary s = summarize_durations(durations);
+  state.counters["median_ns"] = s.p50_ns;
   state.counters["p99_ns"] = s.p99_ns;
   state.counters["p999_ns"] = s.p999_ns;
   state.counters["max_ns"] = s.max_ns;
@@ -73,9 +75,10 @@ BENCHMARK(BM_TickDistribution_SimulatedTissueEstimator)->Iterations(1)->Unit(ben
 
 struct KdlOnOurChain {
   Kinematics kin{ApolloModel{}};
-  KDL::ChainFkSolverPos_recursive arm_fk{kin.arm_chain()}, full_fk{kin.full_chain()};
-  KDL::ChainJntToJacSolver jacobian{kin.arm_chain()};
-  KDL::ChainDynParam dynamics{kin.arm_chain(), KDL::Vector(0.0, 0.0, -9.81)};
+  KDL::Chain arm{apollo_arm_chain(kin.model())}, full{apollo_full_chain(kin.model())};  // before the solvers
+  KDL::ChainFkSolverPos_recursive arm_fk{arm}, full_fk{full};
+  KDL::ChainJntToJacSolver jacobian{arm};
+  KDL::ChainDynParam dynamics{arm, KDL::Vector(0.0, 0.0, -9.81)};
   KDL::JntArray q3{3}, qd3{3}, q6{6}, torque{3};
   KDL::Jacobian J{3};
   KDL::JntSpaceInertiaMatrix M{3};

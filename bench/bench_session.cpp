@@ -7,7 +7,7 @@
 #include <memory>
 
 #include "freewrist/estimation/broyden_estimator.hpp"
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
 #include "freewrist/sim/scenario_file.hpp"
 #include "freewrist/sim/tissue.hpp"
 

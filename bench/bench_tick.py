@@ -52,7 +52,7 @@ def numpy_tick_ns(n):
 
 def row(name, d):
     s = fw.summarize_durations(d)
-    return s, f"{name:<42} {s.median_ns / 1e3:10.2f} {s.p99_ns / 1e3:10.2f} {s.max_ns / 1e3:10.1f}"
+    return s, f"{name:<42} {s.p50_ns / 1e3:10.2f} {s.p99_ns / 1e3:10.2f} {s.max_ns / 1e3:10.1f}"
 
 
 def main():
@@ -66,7 +66,7 @@ def main():
     print(line)
     _, line = row("C++ with the simulated arm (SimBackend)", cpp_simulated_tick_ns(args.ticks))
     print(line)
-    print(f"ratio NumPy / C++: median x{ref.median_ns / cpp.median_ns:.0f}, p99 x{ref.p99_ns / cpp.p99_ns:.0f}")
+    print(f"ratio NumPy / C++: median x{ref.p50_ns / cpp.p50_ns:.0f}, p99 x{ref.p99_ns / cpp.p99_ns:.0f}")
     print("targets (issue 6): C++ tick median <= 5 us, p99 <= 20 us")
 
 

@@ -25,7 +25,7 @@ pybind11_add_module(_core
   cia402.cpp
   config.cpp
   rt_runner.cpp)
-target_link_libraries(_core PRIVATE freewrist::freewrist freewrist_warnings)
+target_link_libraries(_core PRIVATE freewrist::freewrist freewrist_rt_plants freewrist_warnings)
 target_compile_definitions(_core PRIVATE FREEWRIST_VERSION="${PROJECT_VERSION}")
 
 if(SKBUILD)

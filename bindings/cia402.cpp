@@ -16,7 +16,7 @@
 
 #include "freewrist/hal/cia402/cia402_backend.hpp"
 #include "freewrist/hal/cia402/cia402_config.hpp"
-#include "freewrist/rt/cia402_session.hpp"
+#include "freewrist/sim/cia402_session.hpp"
 #include "freewrist/sim/cia402_drive_rig.hpp"
 #include "freewrist/hal/cia402/eds.hpp"
 #include "freewrist/hal/cia402/socketcan_transport.hpp"

@@ -8,8 +8,8 @@
 
 #include <Eigen/Core>
 
+#include "freewrist/linalg.hpp"
 #include "freewrist/model/apollo_model.hpp"
-#include "freewrist/rt/sim_session.hpp"
 
 namespace freewrist {
 namespace bindings {

@@ -1,6 +1,6 @@
 // Configuration files, read in C++ for Python and freewrist-rt alike: the
 // scenario files of the orifice simulator (sim/scenario_file.hpp, used by
-// freewrist.scenarios) and the gains file (rt/controller_config_file.hpp).
+// freewrist.scenarios) and the gains file (config/controller_config_file.hpp).
 // Their errors are freewrist.ConfigFileError(file, field, reason) and its
 // subclass freewrist.scenarios.ScenarioError, both ValueErrors.
 #include <cmath>
@@ -11,8 +11,8 @@
 #include <pybind11/stl.h>
 
 #include "common.hpp"
-#include "freewrist/rt/controller_config_file.hpp"
-#include "freewrist/rt/session_setup.hpp"
+#include "freewrist/config/controller_config_file.hpp"
+#include "freewrist/sim/session_setup.hpp"
 #include "freewrist/sim/scenario_file.hpp"
 
 namespace freewrist {

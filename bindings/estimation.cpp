@@ -7,6 +7,7 @@
 
 #include "common.hpp"
 #include "freewrist/estimation/estimation.hpp"
+#include "freewrist/kinematics/insertion_frame.hpp"
 
 namespace freewrist {
 namespace bindings {

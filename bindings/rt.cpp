@@ -1,6 +1,10 @@
 #include "common.hpp"
 
-#include "freewrist/rt/sim_session.hpp"
+#include <cstdio>
+#include <string>
+
+#include "freewrist/sim/sim_session.hpp"
+#include "freewrist/rt/latency_histogram.hpp"
 #include "freewrist/rt/tick_timing.hpp"
 
 namespace freewrist {
@@ -84,12 +88,27 @@ controller_config=ControllerConfig(), environment=None (free space)).)doc")
 external_force (base frame, N, on the robot at W): None keeps the current one,
 (3,) is constant over the run, (n_ticks, 3) gives one row per tick.)doc");
 
-  py::class_<TimingSummary>(m, "TimingSummary", "Order statistics of tick durations, nanoseconds.")
-      .def_readonly("median_ns", &TimingSummary::median_ns)
-      .def_readonly("p99_ns", &TimingSummary::p99_ns)
-      .def_readonly("p999_ns", &TimingSummary::p999_ns)
-      .def_readonly("max_ns", &TimingSummary::max_ns)
-      .def_readonly("mean_ns", &TimingSummary::mean_ns);
+  py::class_<LatencySummary>(m, "LatencySummary", R"doc(
+Order statistics of durations, nanoseconds: count, min_ns, p50_ns, p99_ns,
+p999_ns, max_ns, mean_ns. The real-time runner's histograms fill it in the
+loop (exact to one bin); summarize_durations fills it exactly from stored
+durations.)doc")
+      .def_readonly("count", &LatencySummary::count)
+      .def_readonly("min_ns", &LatencySummary::min_ns)
+      .def_readonly("p50_ns", &LatencySummary::p50_ns)
+      .def_readonly("p99_ns", &LatencySummary::p99_ns)
+      .def_readonly("p999_ns", &LatencySummary::p999_ns)
+      .def_readonly("max_ns", &LatencySummary::max_ns)
+      .def_readonly("mean_ns", &LatencySummary::mean_ns)
+      .def("__repr__", [](const LatencySummary& s) {
+        char b[256];
+        std::snprintf(b, sizeof b,
+                      "LatencySummary(count=%llu, min_ns=%.6g, p50_ns=%.6g, p99_ns=%.6g, p999_ns=%.6g, max_ns=%.6g, "
+                      "mean_ns=%.6g)",
+                      static_cast<unsigned long long>(s.count), s.min_ns, s.p50_ns, s.p99_ns, s.p999_ns, s.max_ns,
+                      s.mean_ns);
+        return std::string(b);
+      });
   m.def(
       "time_ticks",
       [](Supervisor& supervisor, long long n_ticks, double t0, double dt) {
@@ -110,7 +129,7 @@ external_force (base frame, N, on the robot at W): None keeps the current one,
         const DoubleArray a = as_double_array(d, "durations");
         return summarize_durations(Eigen::Map<const Eigen::VectorXd>(a.data(), a.size()));
       },
-      py::arg("durations"), "Median, p99, p99.9, max and mean of durations (ns).");
+      py::arg("durations"), "The LatencySummary of durations (ns): exact order statistics (numpy.percentile's).");
 }
 
 }  // namespace bindings

@@ -11,24 +11,10 @@
 
 #include "common.hpp"
 #include "freewrist/rt/rt_runner.hpp"
+#include "plant.hpp"  // apps/freewrist_rt: the plants of freewrist-rt
 
 namespace freewrist {
 namespace bindings {
-namespace {
-
-py::dict summary_dict(const LatencySummary& s) {
-  py::dict d;
-  d["count"] = s.count;
-  d["min_ns"] = s.min_ns;
-  d["p50_ns"] = s.p50_ns;
-  d["p99_ns"] = s.p99_ns;
-  d["p999_ns"] = s.p999_ns;
-  d["max_ns"] = s.max_ns;
-  d["mean_ns"] = s.mean_ns;
-  return d;
-}
-
-}  // namespace
 
 void bind_rt_runner(py::module_& m) {
   py::class_<RtReport>(m, "RtReport", "What a real-time session did (run_rt_session); summary() is freewrist-rt's.")
@@ -41,9 +27,9 @@ void bind_rt_runner(py::module_& m) {
       .def_readonly("deadline_misses", &RtReport::deadline_misses)
       .def_readonly("skipped_deadlines", &RtReport::skipped_deadlines)
       .def_readonly("supervisor_overruns", &RtReport::supervisor_overruns)
-      .def_property_readonly("period_stats", [](const RtReport& r) { return summary_dict(r.period); })
-      .def_property_readonly("latency_stats", [](const RtReport& r) { return summary_dict(r.latency); })
-      .def_property_readonly("compute_stats", [](const RtReport& r) { return summary_dict(r.compute); })
+      .def_readonly("period_stats", &RtReport::period, "Interval between successive wake-ups (LatencySummary).")
+      .def_readonly("latency_stats", &RtReport::latency, "Wake-up minus deadline (LatencySummary).")
+      .def_readonly("compute_stats", &RtReport::compute, "Script + tick + plant, per tick (LatencySummary).")
       .def_readonly("log_records", &RtReport::log_records)
       .def_readonly("log_dropped", &RtReport::log_dropped)
       .def_readonly("events_dropped", &RtReport::events_dropped)
@@ -68,9 +54,9 @@ void bind_rt_runner(py::module_& m) {
         std::optional<Eigen::Vector3d> move;
         if (!tip_move.is_none()) move = as_vector3(tip_move, "tip_move");
         const SessionScript steps = SessionScript::by_name(script, duration, move);
-        if (backend == "sim" || backend == "cia402-sim")  // the script's simulated hand grips the probe
-          environment = steps.with_hand(std::move(environment),
-                                        Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad()));
+        if (is_simulated_backend(backend))  // the script's simulated hand grips the probe
+          environment = with_hand(steps, std::move(environment),
+                                  Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad()));
         std::unique_ptr<RtPlant> plant = make_plant(backend, SimBackendConfig{}, std::move(environment));
         Supervisor supervisor(plant->backend(), ApolloModel{}, controller_config);
         if (estimator) supervisor.attach_estimator(estimator);

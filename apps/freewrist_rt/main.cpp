@@ -3,9 +3,10 @@
 // memory when the system grants them (docs/rt.md).
 //
 // It is also the example of a robot's real-time process linking the library
-// (apps/CMakeLists.txt: one target_link_libraries(... freewrist::freewrist)):
+// (apps/CMakeLists.txt says which layers a robot's own process links):
 // everything below is configuration (files, plant, estimator, script); the
-// loop itself is freewrist::run_session (include/freewrist/rt/rt_runner.hpp).
+// plants are in plant.hpp; the loop itself is freewrist::run_session
+// (include/freewrist/rt/rt_runner.hpp).
 //
 //   freewrist-rt --duration 10 --scenario vagina --log out.csv
 //   freewrist replay out.csv            # the estimators over the recorded W, T
@@ -24,10 +25,11 @@
 #include <string>
 #include <vector>
 
-#include "freewrist/rt/controller_config_file.hpp"
+#include "freewrist/config/controller_config_file.hpp"
 #include "freewrist/rt/rt_runner.hpp"
-#include "freewrist/rt/session_setup.hpp"
 #include "freewrist/sim/scenario_file.hpp"
+#include "freewrist/sim/session_setup.hpp"
+#include "plant.hpp"
 
 #ifndef FREEWRIST_SOURCE_SCENARIO_DIR
 #define FREEWRIST_SOURCE_SCENARIO_DIR ""
@@ -245,7 +247,7 @@ int main(int argc, char** argv) {
     // ---- configuration (files, plant, estimator): may allocate and throw
     const ApolloModel model;
     const ControllerConfig gains = o.gains.empty() ? ControllerConfig{} : load_controller_config(o.gains);
-    const bool simulated = o.backend == "sim" || o.backend == "cia402-sim";
+    const bool simulated = is_simulated_backend(o.backend);
     std::optional<LoadedScenario> scenario;
     if (simulated) scenario = load_scenario_file(resolve_scenario_file(o.scenario, scenario_dirs()), model);
     const Cia402Config cia402 = o.cia402_config.empty() ? Cia402Config::apollo() : load_cia402_config(o.cia402_config);
@@ -257,7 +259,7 @@ int main(int argc, char** argv) {
     const SessionScript script = SessionScript::by_name(o.script, o.duration_s, o.tip_move_m);
     // In simulation the script's hand grips the probe (on a robot, the clinician's does).
     std::shared_ptr<WristEnvironment> environment;
-    if (scenario) environment = script.with_hand(scenario->environment, scenario->nominal_wrist);
+    if (scenario) environment = with_hand(script, scenario->environment, scenario->nominal_wrist);
     std::unique_ptr<RtPlant> plant = make_plant(o.backend, SimBackendConfig{}, environment, cia402);
     Supervisor supervisor(plant->backend(), model, gains);
     std::unique_ptr<JacobianEstimator> estimator = make_estimator(o.estimator, o.J0);

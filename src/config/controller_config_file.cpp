@@ -1,9 +1,9 @@
-#include "freewrist/rt/controller_config_file.hpp"
+#include "freewrist/config/controller_config_file.hpp"
 
 #include <climits>
 #include <sstream>
 
-#include "../sim/toml_schema.hpp"
+#include "toml_schema.hpp"
 
 namespace freewrist {
 namespace {

@@ -2,7 +2,7 @@
 // declarative schema, with errors that name the file, the field (a dotted
 // path such as ring[1].stiffness_n_m[0]) and the reason. Shared by the
 // scenario files (sim/scenario_file.hpp) and the controller gains file
-// (rt/controller_config_file.hpp). Configuration time only: allocates and
+// (config/controller_config_file.hpp). Configuration time only: allocates and
 // throws.
 //
 // The rules (they were freewrist.scenarios.schema in Python before the

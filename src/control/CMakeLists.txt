@@ -1,1 +1,3 @@
-target_sources(freewrist PRIVATE flight_recorder.cpp laws.cpp supervisor.cpp targeting.cpp tick_record.cpp)
+# The supervisor (modes, monitors, the 1 kHz tick), the control laws, tip
+# targeting, the tick record and the flight recorder (docs/control.md). Layer: core.
+target_sources(freewrist_core PRIVATE flight_recorder.cpp laws.cpp supervisor.cpp targeting.cpp tick_record.cpp)

@@ -1,6 +1,6 @@
-# Estimators of the interaction matrix J (Eigen only; DESIGN.md §4).
+# Estimators of the interaction matrix J (Eigen only; docs/estimation.md). Layer: core.
 # One file per estimator; the interface and shared guards in estimator.cpp.
-target_sources(freewrist PRIVATE
+target_sources(freewrist_core PRIVATE
   estimator.cpp
   fixed_estimator.cpp
   alam_estimator.cpp
@@ -9,5 +9,4 @@ target_sources(freewrist PRIVATE
   kalman_estimator.cpp
   leaky_broyden_estimator.cpp
   fulcrum_estimator.cpp
-  insertion_frame.cpp
   reconstruction.cpp)

@@ -1,2 +1,3 @@
-target_sources(freewrist PRIVATE joint_backend.cpp scripted_backend.cpp)
+# The hardware abstraction (JointBackend) and the scripted test backend. Layer: core.
+target_sources(freewrist_core PRIVATE joint_backend.cpp scripted_backend.cpp)
 add_subdirectory(cia402)

@@ -1,14 +1,21 @@
-#include "freewrist/estimation/insertion_frame.hpp"
+#include "freewrist/kinematics/insertion_frame.hpp"
 
 #include <cmath>
+#include <string>
 
 #include <Eigen/Geometry>
 
-#include "freewrist/estimation/estimator.hpp"
+#include "freewrist/config_error.hpp"
 
 namespace freewrist {
+namespace {
 
-using estimation_detail::require;
+/// Throws ConfigError("<owner>.<field>: <reason>") unless ok (configuration time only).
+void require(bool ok, const char* owner, const char* field, const char* reason) {
+  if (!ok) throw ConfigError(std::string(owner) + "." + field + ": " + reason);
+}
+
+}  // namespace
 
 InsertionFrame InsertionFrame::from_probe_axis(const Eigen::Vector3d& O_axis, const Eigen::Vector3d& O_up,
                                                const Eigen::Vector3d& O_origin) {

@@ -9,48 +9,12 @@
 #include <kdl/segment.hpp>
 
 #include "freewrist/linalg.hpp"
+#include "kdl_chains.hpp"
 
 namespace freewrist {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-// Modified DH with KDL (BUILD-NOTES): KDL applies a segment's joint before its
-// tip frame, so the revolute axis must be z of the DH frame, placed at its origin.
-KDL::Segment dh_segment(const ModifiedDhRow& row, const std::string& name, const KDL::RigidBodyInertia& inertia) {
-  const KDL::Frame f = KDL::Frame::DH_Craig1989(row.a_prev_m, row.alpha_prev_rad, row.d_m, row.theta_offset_rad);
-  return KDL::Segment(name, KDL::Joint(name, f.p, f.M.UnitZ(), KDL::Joint::RotAxis), f, inertia);
-}
-
-KDL::RigidBodyInertia to_kdl(const LinkInertia& link) {
-  const Eigen::Matrix3d& i = link.inertia_about_com_kg_m2;
-  return KDL::RigidBodyInertia(
-      link.mass_kg, KDL::Vector(link.center_of_mass_m.x(), link.center_of_mass_m.y(), link.center_of_mass_m.z()),
-      KDL::RotationalInertia(i(0, 0), i(1, 1), i(2, 2), i(0, 1), i(0, 2), i(1, 2)));
-}
-
-KDL::Chain build_arm_chain(const ApolloModel& model) {
-  KDL::Chain chain;
-  for (int i = 0; i < kNumActiveJoints; ++i)
-    chain.addSegment(dh_segment(model.dh[i], "joint" + std::to_string(i + 1), to_kdl(model.links[i])));
-  // Frame 3 -> W (frame 4 at q4 = 0). W lies on the q4 axis, so it does not move with q4.
-  const ModifiedDhRow& row4 = model.dh[3];
-  const KDL::Frame to_wrist =
-      KDL::Frame::DH_Craig1989(row4.a_prev_m, row4.alpha_prev_rad, row4.d_m, row4.theta_offset_rad);
-  chain.addSegment(KDL::Segment("wrist_centre", KDL::Joint(KDL::Joint::Fixed), to_wrist,
-                                KDL::RigidBodyInertia(model.wrist_payload_mass_kg)));
-  return chain;
-}
-
-KDL::Chain build_full_chain(const ApolloModel& model) {
-  KDL::Chain chain;
-  for (int i = 0; i < kNumJoints; ++i)
-    chain.addSegment(dh_segment(model.dh[i], "joint" + std::to_string(i + 1), KDL::RigidBodyInertia::Zero()));
-  const Eigen::Vector3d& tip = model.probe_tip_in_frame6_m;
-  chain.addSegment(KDL::Segment("probe_tip", KDL::Joint(KDL::Joint::Fixed),
-                                KDL::Frame(KDL::Vector(tip.x(), tip.y(), tip.z()))));
-  return chain;
-}
 
 Eigen::Vector3d to_eigen(const KDL::Vector& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); }
 
@@ -86,18 +50,18 @@ Eigen::Matrix3d rotation_of(const KDL::Frame& f) { return to_eigen(f.M); }
 
 }  // namespace
 
-Kinematics::Kinematics(const ApolloModel& model)
-    : model_(validated(model)), arm_chain_(build_arm_chain(model_)), full_chain_(build_full_chain(model_)) {
+Kinematics::Kinematics(const ApolloModel& model) : model_(validated(model)) {
+  const KDL::Chain arm_chain = apollo_arm_chain(model_), full_chain = apollo_full_chain(model_);
   // The chain is KDL's; its fixed placements (a segment's pose at joint angle
   // 0: KDL applies the joint rotation first, about the placement's z axis)
   // are read back once for the fixed-size recursions below.
   for (int i = 0; i < kNumJoints; ++i) {
-    const KDL::Frame f = full_chain_.getSegment(static_cast<unsigned int>(i)).pose(0.0);
+    const KDL::Frame f = full_chain.getSegment(static_cast<unsigned int>(i)).pose(0.0);
     joint_placement_[static_cast<std::size_t>(i)] = Placement{rotation_of(f), to_eigen(f.p)};
   }
-  const KDL::Frame to_wrist = arm_chain_.getSegment(kNumActiveJoints).pose(0.0);
+  const KDL::Frame to_wrist = arm_chain.getSegment(kNumActiveJoints).pose(0.0);
   wrist_placement_ = Placement{rotation_of(to_wrist), to_eigen(to_wrist.p)};
-  const KDL::Frame to_tip = full_chain_.getSegment(kNumJoints).pose(0.0);
+  const KDL::Frame to_tip = full_chain.getSegment(kNumJoints).pose(0.0);
   tip_placement_ = Placement{rotation_of(to_tip), to_eigen(to_tip.p)};
   for (int i = 0; i < kNumActiveJoints; ++i) {
     const LinkInertia& link = model_.links[static_cast<std::size_t>(i)];
@@ -115,8 +79,6 @@ Kinematics::Kinematics(const ApolloModel& model)
     O_inertia_[b].setZero();
   }
 }
-
-Kinematics::Kinematics(const Kinematics& other) : Kinematics(other.model_) {}
 
 namespace {
 

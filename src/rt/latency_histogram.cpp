@@ -8,6 +8,28 @@
 
 namespace freewrist {
 
+LatencySummary summarize_durations(const Eigen::Ref<const Eigen::VectorXd>& durations_ns) {
+  LatencySummary summary;
+  const Eigen::Index n = durations_ns.size();
+  if (n == 0) return summary;
+  std::vector<double> sorted(durations_ns.data(), durations_ns.data() + n);
+  std::sort(sorted.begin(), sorted.end());
+  const auto quantile = [&](double p) {
+    const double index = p * static_cast<double>(n - 1);
+    const std::size_t lo = static_cast<std::size_t>(std::floor(index));
+    const std::size_t hi = std::min<std::size_t>(lo + 1, static_cast<std::size_t>(n - 1));
+    return sorted[lo] + (index - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
+  };
+  summary.count = static_cast<std::uint64_t>(n);
+  summary.min_ns = sorted.front();
+  summary.p50_ns = quantile(0.5);
+  summary.p99_ns = quantile(0.99);
+  summary.p999_ns = quantile(0.999);
+  summary.max_ns = sorted.back();
+  summary.mean_ns = durations_ns.mean();
+  return summary;
+}
+
 LatencyHistogram::LatencyHistogram(std::int64_t range_ns, std::int64_t bin_ns) : bin_ns_(bin_ns) {
   if (!(bin_ns > 0) || !(range_ns >= bin_ns))
     throw ConfigError("LatencyHistogram: need bin_ns > 0 and range_ns >= bin_ns (got " + std::to_string(range_ns) +

@@ -1,4 +1,4 @@
-#include "freewrist/rt/cia402_session.hpp"
+#include "freewrist/sim/cia402_session.hpp"
 
 #include <algorithm>
 #include <string>

@@ -5,7 +5,7 @@
 #include <dirent.h>
 #include <sys/stat.h>
 
-#include "freewrist/estimation/insertion_frame.hpp"
+#include "freewrist/kinematics/insertion_frame.hpp"
 #include "freewrist/kinematics/kinematics.hpp"
 #include "toml_schema.hpp"
 

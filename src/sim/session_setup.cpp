@@ -1,4 +1,4 @@
-#include "freewrist/rt/session_setup.hpp"
+#include "freewrist/sim/session_setup.hpp"
 
 #include <cmath>
 

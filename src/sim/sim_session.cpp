@@ -1,4 +1,4 @@
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
 
 #include <string>
 

@@ -1,4 +1,4 @@
-#include "freewrist/hal/cia402/simulated_devices.hpp"
+#include "freewrist/sim/simulated_devices.hpp"
 
 #include <cstdlib>
 #include <cstring>

@@ -5,10 +5,27 @@ include(GoogleTest)
 file(GLOB FREEWRIST_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 add_executable(freewrist_tests ${FREEWRIST_TEST_SOURCES})
 target_include_directories(freewrist_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
-target_link_libraries(freewrist_tests PRIVATE freewrist::freewrist GTest::gtest_main freewrist_warnings)
+# test_rt_dynamics runs KDL's solvers on the library's private chains; test_rt_plants uses freewrist-rt's plants.
+target_link_libraries(freewrist_tests PRIVATE freewrist::freewrist freewrist_rt_plants freewrist_kdl_chains
+                                              GTest::gtest_main freewrist_warnings)
 # The scenario and gains file tests read the shipped files from the source tree.
 target_compile_definitions(freewrist_tests PRIVATE FREEWRIST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(freewrist_tests DISCOVERY_MODE PRE_TEST)
+
+# The real-time runner and its rings (rt/) link core and rt alone: the runner
+# needs nothing else. CI runs this executable under ThreadSanitizer (.ci/run).
+file(GLOB FREEWRIST_RT_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/rt/test_*.cpp")
+add_executable(freewrist_rt_tests ${FREEWRIST_RT_TEST_SOURCES})
+target_link_libraries(freewrist_rt_tests PRIVATE freewrist::core freewrist::rt GTest::gtest_main freewrist_warnings)
+gtest_discover_tests(freewrist_rt_tests DISCOVERY_MODE PRE_TEST)
+
+# What each area may include (docs/architecture.md), and a planted leak that the check must refuse.
+set(_layers "${CMAKE_CURRENT_SOURCE_DIR}/layers")
+add_test(NAME layering COMMAND "${CMAKE_COMMAND}" -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P "${_layers}/check_layers.cmake")
+add_test(NAME layering_detects_a_leak
+  COMMAND "${CMAKE_COMMAND}" -DSOURCE_DIR=${_layers}/leak -P "${_layers}/check_layers.cmake")
+set_tests_properties(layering_detects_a_leak PROPERTIES PASS_REGULAR_EXPRESSION
+  "leaky.hpp \\(estimation\\): #include \"freewrist/sim/sim_backend.hpp\" \\(sim\\): estimation may include base, estimation.*leaky.cpp: #include \"../sim/toml_schema.hpp\": a relative path")
 
 # The allocation-counting tests replace the malloc family, so they live in
 # their own executable; not in a sanitizer build, whose malloc is the sanitizer's.

@@ -8,7 +8,7 @@
 #include <limits>
 #include <string>
 
-#include "freewrist/rt/cia402_session.hpp"
+#include "freewrist/sim/cia402_session.hpp"
 
 namespace freewrist {
 namespace {

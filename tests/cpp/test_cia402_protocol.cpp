@@ -14,7 +14,7 @@
 
 #include "freewrist/hal/cia402/canopen.hpp"
 #include "freewrist/hal/cia402/in_process_bus.hpp"
-#include "freewrist/hal/cia402/simulated_devices.hpp"
+#include "freewrist/sim/simulated_devices.hpp"
 #include "freewrist/hal/cia402/socketcan_transport.hpp"
 
 namespace freewrist {

@@ -22,8 +22,8 @@
 
 #include <Eigen/Dense>
 
-#include "freewrist/rt/cia402_session.hpp"
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/cia402_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
 
 namespace freewrist {
 namespace {

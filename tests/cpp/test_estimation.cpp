@@ -14,6 +14,7 @@
 #include <Eigen/Geometry>
 
 #include "freewrist/estimation/estimation.hpp"
+#include "freewrist/kinematics/insertion_frame.hpp"
 #include "freewrist/model/apollo_model.hpp"
 
 namespace freewrist {

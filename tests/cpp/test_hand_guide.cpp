@@ -3,7 +3,7 @@
 
 #include <memory>
 
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
 #include "freewrist/sim/hand_guide.hpp"
 
 namespace freewrist {

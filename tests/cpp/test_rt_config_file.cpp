@@ -5,7 +5,7 @@
 
 #include <string>
 
-#include "freewrist/rt/controller_config_file.hpp"
+#include "freewrist/config/controller_config_file.hpp"
 
 #ifndef FREEWRIST_SOURCE_DIR
 #error "the test needs FREEWRIST_SOURCE_DIR (tests/cpp/CMakeLists.txt)"

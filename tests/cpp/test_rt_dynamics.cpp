@@ -1,7 +1,7 @@
 // The fixed-size recursions of Kinematics (forward kinematics, J_W,
 // Newton-Euler, composite inertia), the combined dynamics() call used by
-// the simulated plant and the one-pass kinematics() of a tick, against KDL's own solvers on the very chains the
-// Kinematics object owns (and against each other), at random states.
+// the simulated plant and the one-pass kinematics() of a tick, against KDL's own solvers on the chains
+// Kinematics reads its placements from (src/kinematics/kdl_chains.hpp), and against each other, at random states.
 #include <gtest/gtest.h>
 
 #include <random>
@@ -11,6 +11,7 @@
 #include <kdl/chainjnttojacsolver.hpp>
 
 #include "freewrist/kinematics/kinematics.hpp"
+#include "kdl_chains.hpp"
 
 namespace freewrist {
 namespace {
@@ -19,10 +20,13 @@ Eigen::Vector3d to_eigen(const KDL::Vector& v) { return Eigen::Vector3d(v.x(), v
 
 struct KdlReference {
   explicit KdlReference(const Kinematics& kin, const Eigen::Vector3d& gravity)
-      : arm_fk(kin.arm_chain()),
-        full_fk(kin.full_chain()),
-        jacobian(kin.arm_chain()),
-        dynamics(kin.arm_chain(), KDL::Vector(gravity.x(), gravity.y(), gravity.z())) {}
+      : arm(apollo_arm_chain(kin.model())),
+        full(apollo_full_chain(kin.model())),
+        arm_fk(arm),
+        full_fk(full),
+        jacobian(arm),
+        dynamics(arm, KDL::Vector(gravity.x(), gravity.y(), gravity.z())) {}
+  KDL::Chain arm, full;  // before the solvers: they keep a reference to their chain
   KDL::ChainFkSolverPos_recursive arm_fk, full_fk;
   KDL::ChainJntToJacSolver jacobian;
   KDL::ChainDynParam dynamics;

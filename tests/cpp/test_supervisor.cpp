@@ -11,7 +11,7 @@
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/estimation/fixed_estimator.hpp"
 #include "freewrist/hal/scripted_backend.hpp"
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
 
 namespace freewrist {
 namespace {

@@ -8,7 +8,7 @@
 
 #include "freewrist/estimation/broyden_estimator.hpp"
 #include "freewrist/estimation/fixed_estimator.hpp"
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
 #include "freewrist/sim/tissue.hpp"
 
 namespace freewrist {

@@ -8,7 +8,7 @@
 #include <memory>
 
 #include "freewrist/kinematics/kinematics.hpp"
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
 #include "freewrist/sim/tissue.hpp"
 
 namespace freewrist {

@@ -32,7 +32,7 @@ def test_a_session_logs_what_replay_reads(tmp_path):
     assert report.estimator_updates > 0
     assert report.mode_changes >= 2
     stats = report.period_stats
-    assert stats["count"] == report.ticks - 1 and stats["max_ns"] >= stats["p999_ns"] >= stats["p50_ns"] > 0
+    assert stats.count == report.ticks - 1 and stats.max_ns >= stats.p999_ns >= stats.p50_ns > 0
     for part in ("period", "wake-up latency", "deadline misses", "dropped", "fallback events"):
         assert part in report.summary()
 
@@ -77,3 +77,16 @@ def test_bad_sessions_are_refused_before_running():
         fw.run_rt_session(script="dance", duration=0.1)
     with pytest.raises(fw.ConfigError, match="no-such-can"):
         fw.run_rt_session(backend="cia402:no-such-can", duration=0.1)
+
+
+def test_summarize_durations_is_numpys_percentile_on_random_durations():
+    rng = np.random.default_rng(11)
+    for n in (1, 2, 7, 1000, 4321):
+        d = rng.lognormal(8.0, 1.0, n)
+        s = fw.summarize_durations(d)
+        assert isinstance(s, fw.LatencySummary) and s.count == n
+        expected = np.percentile(d, [50.0, 99.0, 99.9])
+        assert np.allclose([s.p50_ns, s.p99_ns, s.p999_ns], expected, rtol=1e-12)
+        assert (s.min_ns, s.max_ns) == (d.min(), d.max())
+        assert s.mean_ns == pytest.approx(d.mean(), rel=1e-12)
+        assert "p99_ns=" in repr(s)

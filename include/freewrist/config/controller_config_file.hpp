@@ -17,7 +17,7 @@
 #include <string>
 
 #include "freewrist/control/controller_config.hpp"
-#include "freewrist/sim/scenario_file.hpp"  // ConfigFileError
+#include "freewrist/config_error.hpp"
 
 namespace freewrist {
 

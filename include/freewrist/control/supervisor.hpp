@@ -23,7 +23,7 @@
 #include "freewrist/control/tick_record.hpp"
 #include "freewrist/control/targeting.hpp"
 #include "freewrist/estimation/estimator.hpp"
-#include "freewrist/estimation/insertion_frame.hpp"
+#include "freewrist/kinematics/insertion_frame.hpp"
 #include "freewrist/hal/joint_backend.hpp"
 #include "freewrist/kinematics/kinematics.hpp"
 #include "freewrist/model/apollo_model.hpp"

@@ -1,5 +1,5 @@
-// Every estimator of the interaction matrix J, the insertion frame and the
-// paper's reconstruction, in one include. See estimator.hpp for the interface.
+// Every estimator of the interaction matrix J and the paper's reconstruction,
+// in one include. See estimator.hpp for the interface.
 #pragma once
 
 #include "freewrist/estimation/alam_estimator.hpp"
@@ -7,7 +7,6 @@
 #include "freewrist/estimation/estimator.hpp"
 #include "freewrist/estimation/fixed_estimator.hpp"
 #include "freewrist/estimation/fulcrum_estimator.hpp"
-#include "freewrist/estimation/insertion_frame.hpp"
 #include "freewrist/estimation/kalman_estimator.hpp"
 #include "freewrist/estimation/leaky_broyden_estimator.hpp"
 #include "freewrist/estimation/reconstruction.hpp"

@@ -1,14 +1,15 @@
-// Kinematics and dynamics of Apollo, on Orocos KDL.
+// Kinematics and dynamics of Apollo: forward kinematics, the wrist Jacobian,
+// gravity, mass matrix and Coriolis torques, the passive wrist's inverse.
 //
-// Model / Data split: the Kinematics object owns its KDL chains by value
-// (built from the modified-DH table, see BUILD-NOTES) and, read once from
-// those chains in the constructor, their fixed segment placements and the
-// bodies' mass properties in fixed-size Eigen types. Every query evaluates
-// that chain with fixed-size recursions (forward kinematics, geometric
-// Jacobian, Newton-Euler, composite inertia) into a workspace sized once:
-// KDL's own solvers compute the same quantities to ~1e-15
-// (tests/cpp/test_rt_dynamics.cpp checks it against them) at 3 to 10 times the
-// cost, because they are generic over dynamic sizes (docs/benchmarks.md).
+// The constructor builds the arm's kinematic chains from the modified-DH
+// table (docs/model.md) with Orocos KDL, privately (src/kinematics/kdl_chains.hpp),
+// and reads from them once their fixed segment placements and the bodies'
+// mass properties, in fixed-size Eigen types. Every query then evaluates
+// fixed-size recursions (forward kinematics, geometric Jacobian,
+// Newton-Euler, composite inertia) into a workspace sized once: KDL's own
+// solvers compute the same quantities to ~1e-15
+// (tests/cpp/test_rt_dynamics.cpp checks it against them) at 3 to 10 times
+// the cost, because they are generic over dynamic sizes (docs/benchmarks.md).
 // The query methods are non-const (they write into the workspace), allocate
 // nothing, throw nothing, and are not thread-safe: use one Kinematics per
 // thread. All vectors are in the robot base frame (prefix O_).
@@ -21,7 +22,6 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-#include <kdl/chain.hpp>
 
 #include "freewrist/model/apollo_model.hpp"
 
@@ -66,7 +66,7 @@ class Kinematics {
  public:
   /// Validates the model (throws ConfigError) and preallocates every solver.
   explicit Kinematics(const ApolloModel& model);
-  Kinematics(const Kinematics& other);
+  Kinematics(const Kinematics& other) = default;
   Kinematics& operator=(const Kinematics&) = delete;
 
   const ApolloModel& model() const { return model_; }
@@ -102,12 +102,6 @@ class Kinematics {
   /// W, T, J_W and g(q) together, sharing one forward pass (a tick's
   /// kinematics): the same values as the four separate calls to ~1e-15.
   void kinematics(const Vector6d& q, ArmKinematics& out) noexcept;
-
-  /// The KDL chains the model defines (for reference computations with KDL's
-  /// solvers): joints 1-3 then a fixed segment to W carrying the wrist
-  /// payload; joints 1-6 then a fixed segment to the probe tip.
-  const KDL::Chain& arm_chain() const { return arm_chain_; }
-  const KDL::Chain& full_chain() const { return full_chain_; }
 
   /// Passive angles (q4, q5, q6) that point the probe along O_axis (any
   /// length > 0) with the arm at q_active. Of the two solutions the one
@@ -148,9 +142,7 @@ class Kinematics {
   Eigen::Matrix3d jacobian_at_wrist() const noexcept;
 
   ApolloModel model_;
-  KDL::Chain arm_chain_;   // joints 1-3, then a fixed segment to W carrying the payload
-  KDL::Chain full_chain_;  // joints 1-6, then a fixed segment to the probe tip
-  // Read from the chains once.
+  // Read once from the KDL chains of the model.
   std::array<Placement, kNumJoints> joint_placement_;
   Placement wrist_placement_;  // frame 3 -> W (frame 4 at q4 = 0)
   Placement tip_placement_;    // frame 6 -> the probe tip

@@ -1,12 +1,18 @@
-// Order statistics of durations measured inside a real-time loop without
-// storing them: a histogram of fixed-width bins allocated once, add() is
-// O(1), allocation-free and never throws. Quantiles are exact to one bin
-// (1 us by default); the minimum, maximum and mean are exact. Durations
-// beyond the last bin are counted in it (their maximum is still exact).
+// Order statistics of durations: LatencySummary, the one summary of the
+// library's timings, filled two ways:
+//   - inside a real-time loop, without storing the durations, by
+//     LatencyHistogram: fixed-width bins allocated once, add() is O(1),
+//     allocation-free and never throws. Quantiles are exact to one bin (1 us
+//     by default); the minimum, maximum and mean are exact. Durations beyond
+//     the last bin are counted in it (their maximum is still exact);
+//   - from stored durations (benchmarks: time_ticks in rt/tick_timing.hpp),
+//     exactly, by summarize_durations().
 #pragma once
 
 #include <cstdint>
 #include <vector>
+
+#include <Eigen/Core>
 
 namespace freewrist {
 
@@ -14,6 +20,11 @@ struct LatencySummary {
   std::uint64_t count = 0;
   double min_ns = 0.0, p50_ns = 0.0, p99_ns = 0.0, p999_ns = 0.0, max_ns = 0.0, mean_ns = 0.0;
 };
+
+/// The summary of stored durations (ns): exact order statistics, a quantile
+/// interpolated linearly between the two nearest (as numpy.percentile).
+/// Copies and sorts: not for the loop. All zero for no duration.
+LatencySummary summarize_durations(const Eigen::Ref<const Eigen::VectorXd>& durations_ns);
 
 class LatencyHistogram {
  public:

@@ -36,15 +36,15 @@
 #include <Eigen/Core>
 
 #include "freewrist/control/supervisor.hpp"
-#include "freewrist/hal/cia402/cia402_config.hpp"
 #include "freewrist/rt/latency_histogram.hpp"
 #include "freewrist/rt/realtime.hpp"
-#include "freewrist/sim/sim_backend.hpp"
 
 namespace freewrist {
 
 /// What the loop drives: a backend, its end-of-period hook and (in
-/// simulation) the hand that can push at W.
+/// simulation) the hand that can push at W. The plants of freewrist-rt
+/// (the simulated arm, the simulated CiA 402 stack, a robot on SocketCAN)
+/// are built by its plant factory (apps/freewrist_rt/plant.hpp).
 class RtPlant {
  public:
   virtual ~RtPlant() = default;
@@ -56,23 +56,10 @@ class RtPlant {
   /// A force on the robot at W (base frame, N); false when the plant is a
   /// real robot (the clinician's hand does that).
   virtual bool set_external_force(const Eigen::Vector3d& /*O_force_n*/) noexcept { return false; }
-  /// The simulated arm (ground truth), nullptr on a real robot.
-  virtual SimBackend* simulation() noexcept { return nullptr; }
   /// What the plant measured of its buses since the backend became active
   /// ("" when it measures nothing): the simulated CAN buses' load per period.
   virtual std::string bus_report() const { return std::string(); }
 };
-
-/// The plant of a backend spec:
-///   "sim"               SimBackend (plant, environment: nullptr = free space);
-///   "cia402-sim"        Cia402Backend over an in-process CAN bus to the
-///                       simulated drives and encoders around the same physics;
-///   "cia402:<iface>"    Cia402Backend over SocketCAN on <iface> (a real robot).
-/// ConfigError for an unknown spec, a bad configuration, or a CAN interface
-/// that cannot be opened (the message says why).
-std::unique_ptr<RtPlant> make_plant(const std::string& backend, const SimBackendConfig& plant,
-                                    std::shared_ptr<WristEnvironment> environment,
-                                    const Cia402Config& cia402 = Cia402Config::apollo());
 
 // ---------------------------------------------------------------- the script
 
@@ -100,7 +87,8 @@ struct HandStroke {
 };
 
 /// Timed commands run between ticks (the supervisor is enabled, LOCKED, at 0),
-/// and the hand of the simulated clinician.
+/// and the stroke of the simulated clinician's hand (a simulated plant puts
+/// it in its environment: apps/freewrist_rt/plant.hpp).
 class SessionScript {
  public:
   /// Over a session of duration_s: FREE at 10 % while the hand moves the probe
@@ -117,11 +105,6 @@ class SessionScript {
   const std::vector<ScriptStep>& steps() const noexcept { return steps_; }
 
   std::optional<HandStroke> hand;
-  /// For a simulated plant: environment (nullptr: free space along the
-  /// nominal probe axis) with the script's hand gripping the probe at O_W_start,
-  /// or environment itself when the script has no hand.
-  std::shared_ptr<WristEnvironment> with_hand(std::shared_ptr<WristEnvironment> environment,
-                                              const Eigen::Vector3d& O_W_start) const;
 
  private:
   std::vector<ScriptStep> steps_;

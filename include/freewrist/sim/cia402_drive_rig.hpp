@@ -36,7 +36,7 @@
 
 #include "freewrist/hal/cia402/cia402_config.hpp"
 #include "freewrist/hal/cia402/in_process_bus.hpp"
-#include "freewrist/hal/cia402/simulated_devices.hpp"
+#include "freewrist/sim/simulated_devices.hpp"
 #include "freewrist/sim/sim_backend.hpp"
 
 namespace freewrist {

@@ -11,7 +11,7 @@
 #include "freewrist/hal/cia402/cia402_backend.hpp"
 #include "freewrist/sim/cia402_drive_rig.hpp"
 #include "freewrist/hal/cia402/in_process_bus.hpp"
-#include "freewrist/rt/sim_session.hpp"
+#include "freewrist/sim/sim_session.hpp"
 
 namespace freewrist {
 

@@ -35,23 +35,6 @@
 
 namespace freewrist {
 
-/// An invalid configuration file: file (or label), field, reason. The message
-/// is "<file>: <field>: <reason>". In Python: freewrist.ConfigFileError (a ValueError).
-class ConfigFileError : public ConfigError {
- public:
-  ConfigFileError(std::string file, std::string field, std::string reason)
-      : ConfigError(file + ": " + field + ": " + reason),
-        file_(std::move(file)),
-        field_(std::move(field)),
-        reason_(std::move(reason)) {}
-  const std::string& file() const noexcept { return file_; }
-  const std::string& field() const noexcept { return field_; }
-  const std::string& reason() const noexcept { return reason_; }
-
- private:
-  std::string file_, field_, reason_;
-};
-
 /// An invalid scenario file. In Python: freewrist.scenarios.ScenarioError.
 class ScenarioError : public ConfigFileError {
  public:
@@ -172,7 +155,7 @@ struct LoadedScenario {
   Eigen::Vector3d nominal_axis = Eigen::Vector3d::UnitX();
   double probe_length_m = 0.0;
   // The targeting workspace of a scenario ([workspace]) is built by
-  // scenario_workspace() (rt/session_setup.hpp): sim does not know control.
+  // scenario_workspace() (sim/session_setup.hpp): sim does not know control.
 };
 
 /// Builds the environment of a validated scenario for a robot (it places the

@@ -1,6 +1,7 @@
-# CANopen CiA 402 backend, its transports and simulated CANopen devices (docs/cia402.md).
-# The rig that puts simulated drives on the simulated arm is in sim/, its session in rt/.
-target_sources(freewrist PRIVATE
+# The CANopen CiA 402 backend, its transports, the bus plan and the drives'
+# configuration files (INI, EDS; docs/cia402.md). Layer: cia402.
+# The simulated drives and the rig that puts them on the simulated arm are in sim/.
+target_sources(freewrist_cia402 PRIVATE
   can_bits.cpp
   canopen.cpp
   cia402_backend.cpp
@@ -8,5 +9,4 @@ target_sources(freewrist PRIVATE
   eds.cpp
   ini_reader.cpp
   in_process_bus.cpp
-  simulated_devices.cpp
   socketcan_transport.cpp)

@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "alloc/alloc_counter.hpp"
-#include "freewrist/rt/cia402_session.hpp"
+#include "freewrist/sim/cia402_session.hpp"
 
 namespace freewrist {
 namespace {

@@ -1,7 +1,8 @@
 // With EIGEN_RUNTIME_NO_MALLOC (this executable and its copy of the library
 // are compiled with it, assertions on): the tick in every mode, with the
-// tissue simulator, the estimator and tip moves, and every estimator's
-// update, run between set_is_malloc_allowed(false) and (true). An Eigen heap
+// tissue simulator, the estimator and tip moves, the tick through the CiA 402
+// stack (backend, bus, simulated drives), and every estimator's update, run
+// between set_is_malloc_allowed(false) and (true). An Eigen heap
 // allocation inside aborts (the first test shows that the check bites).
 #include <gtest/gtest.h>
 
@@ -14,6 +15,7 @@
 
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/estimation/estimation.hpp"
+#include "freewrist/sim/cia402_session.hpp"
 #include "freewrist/sim/sim_backend.hpp"
 #include "freewrist/sim/tissue.hpp"
 
@@ -98,6 +100,25 @@ TEST(EigenNoMalloc, TicksInEveryModeWithTissueEstimatorAndTipMoves) {
   run(100);
   EXPECT_EQ(supervisor.mode(), Mode::kFault);
   EXPECT_GT(supervisor.estimator_updates(), 0u);
+}
+
+TEST(EigenNoMalloc, TicksThroughTheCia402StackOnItsSimulatedDrives) {
+  Cia402SimSession session;
+  BroydenEstimator broyden(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal());
+  session.supervisor().attach_estimator(&broyden);
+  ASSERT_EQ(session.enable(), CommandStatus::kAccepted);
+  {
+    NoEigenMalloc guard;
+    for (int i = 0; i < 500; ++i) session.tick();  // LOCKED
+  }
+  ASSERT_EQ(session.supervisor().request_mode(Mode::kFree), CommandStatus::kAccepted);
+  session.rig().physics().set_external_wrist_force(Eigen::Vector3d(0.0, 1.5, 0.0));
+  {
+    NoEigenMalloc guard;
+    for (int i = 0; i < 500; ++i) session.tick();  // FREE, pushed
+  }
+  EXPECT_EQ(session.supervisor().mode(), Mode::kFree);
+  EXPECT_GT(session.supervisor().estimator_updates(), 0u);  // the push moved W: the estimator ran
 }
 
 TEST(EigenNoMalloc, EveryEstimatorUpdate) {
