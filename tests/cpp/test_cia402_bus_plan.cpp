@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "freewrist/hal/cia402/can_bits.hpp"
-#include "freewrist/rt/cia402_session.hpp"
+#include "freewrist/sim/cia402_session.hpp"
 
 namespace freewrist {
 namespace {

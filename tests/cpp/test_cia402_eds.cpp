@@ -10,7 +10,7 @@
 #include <string>
 
 #include "freewrist/hal/cia402/eds.hpp"
-#include "freewrist/rt/cia402_session.hpp"
+#include "freewrist/sim/cia402_session.hpp"
 
 namespace freewrist {
 namespace {
