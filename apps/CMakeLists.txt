@@ -17,8 +17,12 @@ if(NOT FREEWRIST_BUILD_RT OR SKBUILD)
   return()
 endif()
 find_package(Threads REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)          # the command line (Debian libcli11-dev)
+find_package(nlohmann_json 3 CONFIG REQUIRED)  # --json (Debian nlohmann-json3-dev)
 add_executable(freewrist-rt freewrist_rt/main.cpp)
-target_link_libraries(freewrist-rt PRIVATE freewrist_rt_plants freewrist::freewrist Threads::Threads freewrist_warnings)
+target_link_libraries(freewrist-rt PRIVATE freewrist_rt_plants freewrist::freewrist Threads::Threads freewrist_warnings
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(freewrist-rt PRIVATE FREEWRIST_VERSION="${PROJECT_VERSION}")
 # Built-in scenarios: from the source tree when run from the build tree; an
 # installed freewrist-rt finds them in <prefix>/share/freewrist/scenarios.
 target_compile_definitions(freewrist-rt PRIVATE
@@ -27,7 +31,8 @@ target_compile_definitions(freewrist-rt PRIVATE
 install(TARGETS freewrist-rt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/python/freewrist/scenarios/data/"
   DESTINATION ${CMAKE_INSTALL_DATADIR}/freewrist/scenarios FILES_MATCHING PATTERN "*.toml")
-install(FILES "${PROJECT_SOURCE_DIR}/config/controller.toml" DESTINATION ${CMAKE_INSTALL_DATADIR}/freewrist)
+install(FILES "${PROJECT_SOURCE_DIR}/config/controller.toml" "${PROJECT_SOURCE_DIR}/config/vm_gains.toml"
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/freewrist)
 
 # The executable's own tests (ctest): short sessions on the simulated
 # backends, the failures it must report clearly. No test asserts a timing:
@@ -50,7 +55,7 @@ if(FREEWRIST_BUILD_TESTS)
       "-DEXPECT_EXIT=${expect_exit}" "-DMATCH=${_match}" "-DWORK_DIR=${_rt_dir}" -P "${_check}")
     set_tests_properties(${name} PROPERTIES TIMEOUT 60)
   endfunction()
-  freewrist_rt_test(freewrist_rt_help 0 ARGS --help MATCH "usage: freewrist-rt")
+  freewrist_rt_test(freewrist_rt_help 0 ARGS --help MATCH "Usage: freewrist-rt" "--duration" "--json" "exit status: 0 ran")
   freewrist_rt_test(freewrist_rt_sim_demo 0
     ARGS --duration 2 --scenario vagina --gains "${_rt_dir}/tolerant_gains.toml" --tip-move 0,1,0
          --log "${_rt_dir}/sim_demo.csv"
@@ -69,6 +74,43 @@ if(FREEWRIST_BUILD_TESTS)
   freewrist_rt_test(freewrist_rt_unknown_scenario 2
     ARGS --scenario uterus MATCH "no built-in scenario 'uterus' \\(available: foam_phantom")
   freewrist_rt_test(freewrist_rt_unknown_option 2 ARGS --frobnicate MATCH "unknown option '--frobnicate'")
+  # The command line (CLI11): --version, --opt=value, and every option's refusals at the parser.
+  freewrist_rt_test(freewrist_rt_version 0 ARGS --version MATCH "freewrist-rt ${PROJECT_VERSION}")
+  freewrist_rt_test(freewrist_rt_equals_syntax 0
+    ARGS --duration=0.3 --script=hold --gains=${_rt_dir}/tolerant_gains.toml --estimator=rls --J0=-0.2,1,-0.2
+         --log=${_rt_dir}/equals.csv --log-rate=50 --ring=1024 --no-rt --quiet --json=${_rt_dir}/equals.json
+    MATCH "estimator rls, script hold, log .*equals.csv" "log: [0-9]+ records written" "end: mode [A-Z]+, fault none")
+  foreach(_case
+      "duration_zero|--duration|0|--duration"
+      "duration_inf|--duration|inf|--duration"
+      "duration_text|--duration|ten|--duration"
+      "script_unknown|--script|dance|--script"
+      "tip_move_two|--tip-move|1,2|--tip-move"
+      "tip_move_nan|--tip-move|0,nan,0|--tip-move"
+      "estimator_unknown|--estimator|guess|--estimator"
+      "J0_four|--J0|1,2,3,4|--J0"
+      "log_rate_tiny|--log-rate|1e-300|--log-rate"
+      "log_rate_above_tick|--log-rate|5000|--log-rate"
+      "ring_huge|--ring|1099511627776|--ring"
+      "ring_overflow|--ring|9223372036854775808|--ring"
+      "ring_float|--ring|1e300|--ring"
+      "ring_not_pow2|--ring|1000|--ring"
+      "priority_high|--priority|100|--priority"
+      "cpu_overflow|--cpu|10000000000|--cpu"
+      "cpu_negative|--cpu|-1|--cpu")
+    string(REPLACE "|" ";" _parts "${_case}")
+    list(GET _parts 0 _name)
+    list(GET _parts 1 _option)
+    list(GET _parts 2 _value)
+    list(GET _parts 3 _match)
+    freewrist_rt_test(freewrist_rt_refuses_${_name} 2 ARGS ${_option} ${_value} --duration 0.1 MATCH "${_match}")
+  endforeach()
+  freewrist_rt_test(freewrist_rt_require_rt_and_no_rt 2 ARGS --require-rt --no-rt MATCH "--require-rt|--no-rt")
+  freewrist_rt_test(freewrist_rt_cia402_config_dev_zero 2 ARGS --duration 0.05 --cia402-config /dev/zero
+    MATCH "/dev/zero': not a regular file")
+  freewrist_rt_test(freewrist_rt_log_dev_full 6
+    ARGS --duration 0.05 --script hold --gains "${_rt_dir}/tolerant_gains.toml" --log /dev/full MATCH "/dev/full")
+  freewrist_rt_test(freewrist_rt_json_unwritable 2 ARGS --duration 0.05 --json /nonexistent-dir/x.json MATCH "--json")
   # --require-rt: exit 0 when SCHED_FIFO and mlockall are granted, else exit 4 saying so.
   freewrist_rt_test(freewrist_rt_require_rt REQUIRE_RT
     ARGS --require-rt --duration 0.3 --script hold --gains "${_rt_dir}/tolerant_gains.toml" MATCH "real time: ")

@@ -39,6 +39,16 @@ void bind_rt_runner(py::module_& m) {
       .def_readonly("mode_changes", &RtReport::mode_changes)
       .def_readonly("final_mode", &RtReport::final_mode)
       .def_readonly("fault", &RtReport::fault)
+      .def_readonly("fault_time", &RtReport::fault_time_s)
+      .def_readonly("log_error", &RtReport::log_error, "Empty, or why the log is incomplete (a failed write or close).")
+      .def_readonly("tip_move_requested", &RtReport::tip_move_requested)
+      .def_readonly("tip_move_status", &RtReport::tip_move_status)
+      .def_readonly("tip_move_start", &RtReport::tip_move_start_s)
+      .def_readonly("tip_move_outcome", &RtReport::tip_move_outcome)
+      .def_readonly("tip_move_error", &RtReport::tip_move_error_m)
+      .def_property_readonly("tip_move_cut_by_end", &RtReport::tip_move_cut_by_end,
+                             "The session ended while the tip move was under way (exit_code 7).")
+      .def_property_readonly("exit_meaning", [](const RtReport& r) { return std::string(rt_exit_meaning(r.exit_code)); })
       .def_property_readonly("realtime_granted", [](const RtReport& r) { return r.realtime.summary(); })
       .def_property_readonly("realtime_warnings", [](const RtReport& r) { return r.realtime.warnings; })
       .def("summary", &RtReport::summary)
@@ -54,13 +64,14 @@ void bind_rt_runner(py::module_& m) {
         std::optional<Eigen::Vector3d> move;
         if (!tip_move.is_none()) move = as_vector3(tip_move, "tip_move");
         const SessionScript steps = SessionScript::by_name(script, duration, move);
+        const std::shared_ptr<WristEnvironment> inner_environment = environment;
         if (is_simulated_backend(backend))  // the script's simulated hand grips the probe
           environment = with_hand(steps, std::move(environment),
                                   Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad()));
         std::unique_ptr<RtPlant> plant = make_plant(backend, SimBackendConfig{}, std::move(environment));
         Supervisor supervisor(plant->backend(), ApolloModel{}, controller_config);
         if (estimator) supervisor.attach_estimator(estimator);
-        if (!workspace.is_none()) supervisor.set_workspace(workspace.cast<TargetingWorkspace>());
+        if (!workspace.is_none()) supervisor.set_workspace(cast_argument<TargetingWorkspace>(workspace, "workspace", "a TargetingWorkspace or None"));
         RtRunnerOptions options;
         options.duration_s = duration;
         options.realtime.enabled = realtime || require_realtime;
@@ -69,11 +80,13 @@ void bind_rt_runner(py::module_& m) {
         options.realtime.lock_memory = lock_memory;
         options.require_realtime = require_realtime;
         options.log_path = log;
-        if (!(log_rate > 0.0)) throw ConfigError("run_rt_session.log_rate: must be > 0");
-        options.log_decimation =
-            std::max(1, static_cast<int>(std::lround(1.0 / (log_rate * controller_config.period_s))));
+        options.log_decimation = log_decimation_for(log_rate, controller_config.period_s, "run_rt_session.log_rate");
         options.log_comment = "freewrist.run_rt_session, backend " + backend + ", script " + script;
         options.console = print_events ? stdout : nullptr;
+        // The loop mutates the estimator and the environment with the GIL
+        // released: both are claimed, and their bound methods refuse meanwhile.
+        const InUseClaim estimator_claim(estimator.get(), "run_rt_session.estimator", "run_rt_session");
+        const InUseClaim environment_claim(inner_environment.get(), "run_rt_session.environment", "run_rt_session");
         py::gil_scoped_release release;
         return run_session(*plant, supervisor, steps, options);
       },

@@ -16,6 +16,7 @@ PYTHON_FOR_VENV="${FREEWRIST_PYTHON:-python3}"
 DEBIAN_PACKAGES=(
   g++ cmake ninja-build pkg-config
   libeigen3-dev liborocos-kdl-dev libgtest-dev libbenchmark-dev libcpptoml-dev
+  libcli11-dev nlohmann-json3-dev
   valgrind
   colcon python3-colcon-core python3-colcon-cmake python3-colcon-ros python3-colcon-test-result
   python3-colcon-library-path python3-colcon-package-selection python3-colcon-parallel-executor

@@ -83,12 +83,31 @@ LogWriter::LogWriter(SpscRing<RtLogRecord>& records, SpscRing<RtEvent>& events, 
   if (!file_) throw ConfigError("log: cannot open '" + path_ + "' for writing: " + std::strerror(errno));
   std::istringstream lines(comment);
   std::string line;
-  while (std::getline(lines, line)) std::fprintf(file_, "# %s\n", line.c_str());
-  std::fprintf(file_, "%s\n", rt_log_header());
+  bool ok = true;
+  while (ok && std::getline(lines, line)) ok = std::fprintf(file_, "# %s\n", line.c_str()) >= 0;
+  if (!ok || std::fprintf(file_, "%s\n", rt_log_header()) < 0 || std::fflush(file_) != 0) {
+    const int error_number = errno;
+    std::fclose(file_);
+    file_ = nullptr;
+    throw ConfigError("log: cannot write '" + path_ + "': " + std::strerror(error_number));
+  }
 }
 
 LogWriter::~LogWriter() {
   if (file_) std::fclose(file_);
+}
+
+void LogWriter::fail(const char* what, int error_number) {
+  if (error_.empty())
+    error_ = std::string(what) + " '" + path_ + "' failed after " + std::to_string(records_written_) +
+             " records: " + std::strerror(error_number);
+}
+
+void LogWriter::close() {
+  if (!file_) return;
+  if (error_.empty() && std::fflush(file_) != 0) fail("flushing", errno);
+  if (std::fclose(file_) != 0) fail("closing", errno);
+  file_ = nullptr;
 }
 
 std::size_t LogWriter::drain() {
@@ -101,14 +120,24 @@ std::size_t LogWriter::drain() {
   if (console_ && handled) std::fflush(console_);
   RtLogRecord record;
   char row[1024];
+  std::uint64_t pending = 0;  // records in the stdio buffer: written once flushed
   while (records_.try_pop(record)) {
-    if (file_) {
+    if (file_ && error_.empty()) {
       const int n = format_rt_log_row(record, row, sizeof row);
-      std::fwrite(row, 1, static_cast<std::size_t>(n), file_);
-      std::fputc('\n', file_);
-      ++records_written_;
+      row[n] = '\n';
+      if (std::fwrite(row, 1, static_cast<std::size_t>(n) + 1, file_) != static_cast<std::size_t>(n) + 1)
+        fail("writing", errno);
+      else
+        ++pending;
     }
     ++handled;
+  }
+  // A record counts as written once the kernel took it (the disk full shows here).
+  if (pending && error_.empty()) {
+    if (std::fflush(file_) != 0)
+      fail("writing", errno);
+    else
+      records_written_ += pending;
   }
   return handled;
 }

@@ -52,6 +52,38 @@ SessionScript SessionScript::by_name(const std::string& name, double duration_s,
 
 // ---------------------------------------------------------------- the report
 
+int log_decimation_for(double log_rate_hz, double period_s, const std::string& field) {
+  if (!(period_s > 0.0) || !std::isfinite(period_s)) throw ConfigError("period_s: must be finite and > 0");
+  const double per_tick_hz = 1.0 / period_s;
+  if (!std::isfinite(log_rate_hz) || !(log_rate_hz >= kMinLogRateHz) || log_rate_hz > per_tick_hz * (1.0 + 1e-9)) {
+    std::ostringstream os;
+    os << field << ": must be between " << kMinLogRateHz << " and " << per_tick_hz
+       << " Hz (one record per tick), got " << log_rate_hz;
+    throw ConfigError(os.str());
+  }
+  return static_cast<int>(std::max(1.0, std::round(per_tick_hz / log_rate_hz)));
+}
+
+WatchdogConfig shared_machine_watchdog() noexcept {
+  WatchdogConfig w;
+  w.max_tick_interval_periods = 20.0;
+  w.max_consecutive_overruns = 100;
+  return w;
+}
+
+const char* rt_exit_meaning(int exit_code) noexcept {
+  switch (exit_code) {
+    case kRtExitOk: return "the session ran without a FAULT";
+    case kRtExitUsage: return "a bad option or file";
+    case kRtExitFault: return "the supervisor latched a FAULT";
+    case kRtExitRealtimeRefused: return "real time was required and refused";
+    case kRtExitEnableRefused: return "the backend would not enable";
+    case kRtExitLogFailed: return "the log or the JSON summary could not be written whole";
+    case kRtExitMoveCut: return "the session ended while the tip move was still under way";
+    default: return "unknown exit code";
+  }
+}
+
 namespace {
 
 std::string us(double ns) {
@@ -93,6 +125,7 @@ std::string RtReport::summary() const {
                 static_cast<unsigned long long>(log_records), static_cast<unsigned long long>(log_dropped),
                 static_cast<unsigned long long>(events_dropped));
   os << b;
+  if (!log_error.empty()) os << "  log: FAILED, the log is incomplete: " << log_error << "\n";
   std::snprintf(b, sizeof b, "  estimator: %llu updates, %llu fallback events (%.3f s on the fixed J)\n",
                 static_cast<unsigned long long>(estimator_updates), static_cast<unsigned long long>(fallback_events),
                 fallback_time_s);
@@ -103,6 +136,20 @@ std::string RtReport::summary() const {
     os << b;
   }
   os << "; then disabled (brakes on)\n";
+  if (tip_move_requested) {
+    std::snprintf(b, sizeof b, "  tip move: started at %.3f s, ", tip_move_start_s);
+    if (tip_move_status != CommandStatus::kAccepted) {
+      os << "  tip move: refused (" << to_string(tip_move_status) << ")\n";
+    } else if (tip_move_outcome == MoveOutcome::kNone) {
+      os << "  tip move: not started (the session ended first)\n";
+    } else if (tip_move_cut_by_end()) {
+      os << b << "CUT by the session's end while under way (exit 7)\n";
+    } else {
+      char e[64];
+      std::snprintf(e, sizeof e, ", tip error %.3f mm\n", tip_move_error_m * 1e3);
+      os << b << "ended " << to_string(tip_move_outcome) << e;
+    }
+  }
   return os.str();
 }
 
@@ -153,6 +200,7 @@ struct Loop {
           request.law = TipLaw::kOpenLoop;
           request.tolerance_m = options.tip_tolerance_m;
           request.timeout_s = options.tip_timeout_s;
+          report.tip_move_start_s = t;
           status = supervisor.start_tip_move(request);
           break;
         }
@@ -160,15 +208,26 @@ struct Loop {
     } catch (...) {
       status = CommandStatus::kRejectedInvalid;
     }
+    if (step.action == ScriptAction::kTipMove) report.tip_move_status = status;
     event(t, RtEventKind::kScriptStep, static_cast<int>(status), 0.0, step.label.c_str());
   }
 
   void run() noexcept {
     report.realtime = apply_realtime(options.realtime);
+    if (!report.realtime.fifo) {
+      char b[320];
+      std::snprintf(b, sizeof b,
+                    "no SCHED_FIFO: on a loaded machine the loop can stall for tens of ms, and the watchdog "
+                    "(%.0f periods, %d late ticks in a row) then latches FAULT; run with SCHED_FIFO (root or "
+                    "CAP_SYS_NICE, docs/rt.md)",
+                    supervisor.config().watchdog.max_tick_interval_periods,
+                    supervisor.config().watchdog.max_consecutive_overruns);
+      report.realtime.warnings.emplace_back(b);
+    }
     grant_ready.store(true, std::memory_order_release);
     if (options.require_realtime && !report.realtime.complete(options.realtime)) {
       report.error = "real time was required (--require-rt) and not granted";
-      report.exit_code = 4;
+      report.exit_code = kRtExitRealtimeRefused;
       release_realtime(report.realtime);
       return;
     }
@@ -180,7 +239,7 @@ struct Loop {
     if (enabled != CommandStatus::kAccepted) {
       report.error = std::string("the supervisor refused to enable: ") + to_string(enabled) +
                      " (the backend's configure/activate/read failed)";
-      report.exit_code = 5;
+      report.exit_code = kRtExitEnableRefused;
       release_realtime(report.realtime);
       return;
     }
@@ -254,6 +313,8 @@ struct Loop {
     report.fault = supervisor.fault_cause();
     report.supervisor_overruns = supervisor.overruns();
     report.estimator_updates = supervisor.estimator_updates();
+    report.tip_move_outcome = supervisor.move_result().outcome;
+    report.tip_move_error_m = supervisor.move_result().tip_error_m;
     try {
       supervisor.disable();  // brakes on, zero torque, backend deactivated
     } catch (...) {
@@ -267,14 +328,22 @@ struct Loop {
 
 RtReport run_session(RtPlant& plant, Supervisor& supervisor, const SessionScript& script,
                      const RtRunnerOptions& options) {
-  if (!(options.duration_s > 0.0) || !std::isfinite(options.duration_s))
-    throw ConfigError("duration: must be > 0 s (got " + std::to_string(options.duration_s) + ")");
+  if (!(options.duration_s > 0.0) || !(options.duration_s <= kMaxSessionDurationS)) {
+    std::ostringstream os;
+    os << "duration: must be > 0 and at most " << kMaxSessionDurationS << " s, got " << options.duration_s;
+    throw ConfigError(os.str());
+  }
   if (options.log_decimation < 1) throw ConfigError("log decimation: must be >= 1");
+  const std::size_t ring = options.log_ring_capacity;
+  if (ring < 2 || ring > kMaxLogRingCapacity || (ring & (ring - 1)) != 0)
+    throw ConfigError("log ring capacity: must be a power of two from 2 to " + std::to_string(kMaxLogRingCapacity) +
+                      " records, got " + std::to_string(ring));
   if (supervisor.mode() != Mode::kDisabled) throw ConfigError("run_session: the supervisor must be DISABLED");
   RtReport report;
   report.requested = options.realtime;
   report.plant = plant.name();
   report.period_s = supervisor.config().period_s;
+  for (const ScriptStep& step : script.steps()) report.tip_move_requested |= step.action == ScriptAction::kTipMove;
   SpscRing<RtLogRecord> records(options.log_ring_capacity);
   SpscRing<RtEvent> events(options.event_ring_capacity);
   std::unique_ptr<LogWriter> writer;
@@ -282,7 +351,7 @@ RtReport run_session(RtPlant& plant, Supervisor& supervisor, const SessionScript
     writer = std::make_unique<LogWriter>(records, events, options.log_path, options.log_comment, options.console);
   } catch (const ConfigError& e) {
     report.error = e.what();
-    report.exit_code = 6;
+    report.exit_code = kRtExitLogFailed;
     return report;
   }
   Loop loop{plant, supervisor, script, options, records, events, report};
@@ -307,13 +376,24 @@ RtReport run_session(RtPlant& plant, Supervisor& supervisor, const SessionScript
   if (!warned)
     for (const std::string& w : report.realtime.warnings) std::fprintf(stderr, "freewrist-rt: warning: %s\n", w.c_str());
   writer->drain();
+  writer->close();
+  report.log_error = writer->error();
   report.period = loop.period.summary();
   report.latency = loop.latency.summary();
   report.compute = loop.compute.summary();
   report.log_records = writer->records_written();
   report.log_dropped = records.dropped();
   report.events_dropped = events.dropped();
-  if (report.error.empty()) report.exit_code = report.fault != FaultCause::kNone ? 3 : 0;
+  if (report.error.empty()) {
+    if (report.fault != FaultCause::kNone)
+      report.exit_code = kRtExitFault;
+    else if (!report.log_error.empty())
+      report.exit_code = kRtExitLogFailed;
+    else if (report.tip_move_cut_by_end())
+      report.exit_code = kRtExitMoveCut;
+    else
+      report.exit_code = kRtExitOk;
+  }
   return report;
 }
 

@@ -82,8 +82,15 @@ class LogWriter {
   /// events handled. The consumer side of both rings: one thread only.
   std::size_t drain();
 
+  /// Flushes and closes the log (the destructor does too); a failure is error().
+  void close();
+
+  /// Records whole in the file (up to the first failed write).
   std::uint64_t records_written() const noexcept { return records_written_; }
   const std::string& path() const noexcept { return path_; }
+  /// Empty, or the first failed write, flush or close ("'/dev/full': No space
+  /// left on device"); after it nothing more is written (the rings still drain).
+  const std::string& error() const noexcept { return error_; }
 
  private:
   SpscRing<RtLogRecord>& records_;
@@ -92,6 +99,8 @@ class LogWriter {
   std::FILE* file_ = nullptr;
   std::FILE* console_;
   std::uint64_t records_written_ = 0;
+  std::string error_;
+  void fail(const char* what, int error_number);
 };
 
 }  // namespace freewrist

@@ -112,6 +112,35 @@ class SessionScript {
 
 // ---------------------------------------------------------------- the session
 
+/// Bounds of the runner's options (run_session refuses values outside them).
+inline constexpr double kMaxSessionDurationS = 1e7;            // 116 days
+inline constexpr std::size_t kMaxLogRingCapacity = 1u << 20;  // records (about 0.5 GB)
+inline constexpr double kMinLogRateHz = 0.01;                 // one record every 100 s
+
+/// Ticks per log record for a log rate (Hz) at the loop's period (s): the
+/// rate must be finite, >= kMinLogRateHz and at most one record per tick
+/// (ConfigError naming `field` otherwise, never a silent clamp).
+int log_decimation_for(double log_rate_hz, double period_s, const std::string& field = "log rate");
+
+/// The watchdog for a simulated plant on a shared machine without real-time
+/// guarantees (config/vm_gains.toml holds the same values; never for the
+/// robot): a tick may come up to 20 periods late, 100 late ticks in a row.
+/// freewrist-rt uses it for sim and cia402-sim when no --gains is given.
+WatchdogConfig shared_machine_watchdog() noexcept;
+
+/// Exit codes of a session (freewrist-rt's exit status, RtReport::exit_code).
+enum RtExit : int {
+  kRtExitOk = 0,             // ran without a FAULT
+  kRtExitUsage = 2,          // a bad option or file
+  kRtExitFault = 3,          // the supervisor latched a FAULT
+  kRtExitRealtimeRefused = 4,
+  kRtExitEnableRefused = 5,
+  kRtExitLogFailed = 6,      // the log (or the JSON summary) could not be written, whole
+  kRtExitMoveCut = 7,        // the session ended while the tip move was still under way
+};
+/// One line per exit code ("the supervisor latched a FAULT").
+const char* rt_exit_meaning(int exit_code) noexcept;
+
 struct RtRunnerOptions {
   double duration_s = 10.0;
   RealtimeRequest realtime;
@@ -121,7 +150,7 @@ struct RtRunnerOptions {
   std::string log_path;
   /// One record every this many ticks (10: 100 Hz, the estimator's rate).
   int log_decimation = 10;
-  std::size_t log_ring_capacity = 4096;  // records (a power of two)
+  std::size_t log_ring_capacity = 4096;  // records (a power of two, at most kMaxLogRingCapacity)
   std::size_t event_ring_capacity = 256;
   /// Comment lines at the top of the log (run settings).
   std::string log_comment;
@@ -138,7 +167,11 @@ struct RtReport {
   /// Empty when the session ran; else why it did not (real time required and
   /// not granted, enable refused, the log could not be opened).
   std::string error;
-  int exit_code = 0;  // 0 ran without FAULT, 3 ended in FAULT, 4 real time refused, 5 enable refused, 6 log
+  /// RtExit. When several apply: 3 (FAULT) before 6 (log) before 7 (move cut).
+  int exit_code = 0;
+  /// Empty, or why the log could not be written whole (a failed write, flush
+  /// or close: the disk full, an I/O error); the records before it were written.
+  std::string log_error;
   RealtimeGrant realtime;
   RealtimeRequest requested;
   std::string plant;
@@ -163,6 +196,16 @@ struct RtReport {
   Mode final_mode = Mode::kDisabled;
   FaultCause fault = FaultCause::kNone;
   double fault_time_s = 0.0;
+  /// The script's tip move: whether it was asked for, the command's status,
+  /// when it started, how it ended (kActive: cut by the session's end), its tip error.
+  bool tip_move_requested = false;
+  CommandStatus tip_move_status = CommandStatus::kAccepted;
+  double tip_move_start_s = 0.0;
+  MoveOutcome tip_move_outcome = MoveOutcome::kNone;
+  double tip_move_error_m = 0.0;
+  bool tip_move_cut_by_end() const noexcept {
+    return tip_move_requested && tip_move_status == CommandStatus::kAccepted && tip_move_outcome == MoveOutcome::kActive;
+  }
 
   /// The exit summary freewrist-rt prints.
   std::string summary() const;
