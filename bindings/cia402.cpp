@@ -356,14 +356,18 @@ the simulated arm physics (a SimBackend), with fault injection.)doc")
                              py::return_value_policy::reference_internal)
       .def_property_readonly("syncs", &SimulatedDriveRig::syncs)
       .def_property_readonly("time", &SimulatedDriveRig::time_s)
-      .def_property_readonly("applied_torque", &SimulatedDriveRig::applied_torque)
+      .def_property_readonly("applied_torque", &SimulatedDriveRig::applied_torque, py::return_value_policy::copy)
       .def_property_readonly("all_brakes_engaged", &SimulatedDriveRig::all_brakes_engaged)
       .def_property_readonly("timing", &SimulatedDriveRig::timing)
       .def("drive_state", [](SimulatedDriveRig& r, int joint) { return drive_of(r, joint).state(); }, py::arg("joint"))
       .def("drive_output_permille", [](SimulatedDriveRig& r, int joint) { return drive_of(r, joint).output_permille(); },
            py::arg("joint"))
       .def("inject_drive_fault",
-           [](SimulatedDriveRig& r, int joint, int code, bool persistent, bool emergency) {
+           [](SimulatedDriveRig& r, int joint, long long code, bool persistent, bool emergency) {
+             // A CiA 402 error code is 16 bits: a larger one is refused, never truncated.
+             if (code < 0 || code > 0xFFFF)
+               throw py::value_error("error_code: must be a 16-bit CiA 402 error code in [0, 0xFFFF], got " +
+                                     std::to_string(code));
              drive_of(r, joint).inject_fault(static_cast<std::uint16_t>(code), persistent, emergency);
            },
            py::arg("joint"), py::arg("error_code"), py::arg("persistent") = false, py::arg("emergency") = true,

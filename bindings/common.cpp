@@ -1,6 +1,8 @@
 #include "common.hpp"
 
 #include <sstream>
+#include <stdexcept>
+#include <unordered_map>
 
 namespace freewrist {
 namespace bindings {
@@ -26,6 +28,31 @@ DoubleArray as_double_array(const py::handle& value, const char* name) {
     throw py::type_error(std::string(name) + ": expected an array of numbers");
   }
   return array;
+}
+
+namespace {
+// Touched only with the GIL held: the GIL is its lock.
+std::unordered_map<const void*, const char*>& claims() {
+  static std::unordered_map<const void*, const char*> map;
+  return map;
+}
+}  // namespace
+
+InUseClaim::InUseClaim(const void* object, const char* what, const char* by) : object_(object) {
+  if (!object_) return;
+  check_not_in_use(object_, what);
+  claims().emplace(object_, by);
+}
+
+InUseClaim::~InUseClaim() {
+  if (object_) claims().erase(object_);
+}
+
+void check_not_in_use(const void* object, const char* what) {
+  const auto it = claims().find(object);
+  if (it != claims().end())
+    throw std::runtime_error(std::string(what) + ": in use by " + it->second +
+                             " on another thread; a bound object is used by one call at a time (pass a clone())");
 }
 
 std::string shape_string(const DoubleArray& array) {

@@ -31,6 +31,36 @@ MatrixX3dRowMajor as_rows3(const py::handle& value, const char* name, bool allow
 /// (N, cols) array.
 Eigen::MatrixXd as_rows(const py::handle& value, const char* name, Eigen::Index cols);
 
+/// value as a T, or a TypeError naming the argument and the type expected
+/// (pybind11's own cast error is a RuntimeError naming neither).
+template <class T>
+T cast_argument(const py::handle& value, const char* name, const char* expected) {
+  try {
+    return value.cast<T>();
+  } catch (const py::cast_error&) {
+    throw py::type_error(std::string(name) + ": expected " + expected + ", got " +
+                         py::str(py::type::of(value).attr("__name__")).cast<std::string>());
+  }
+}
+
+/// Bound objects that a call running with the GIL released is using (only
+/// run_rt_session releases it: the loop runs for seconds on its own thread).
+/// While claimed, the object's bound methods refuse with a RuntimeError
+/// instead of racing with the loop; claims and checks run with the GIL held.
+class InUseClaim {
+ public:
+  /// RuntimeError if `object` is already claimed by another call.
+  InUseClaim(const void* object, const char* what, const char* by);
+  ~InUseClaim();
+  InUseClaim(const InUseClaim&) = delete;
+  InUseClaim& operator=(const InUseClaim&) = delete;
+
+ private:
+  const void* object_;
+};
+/// RuntimeError naming the call that holds `object` (a no-op when nothing does).
+void check_not_in_use(const void* object, const char* what);
+
 /// A Vector3d member of a bound class as a numpy property, its setter shape-checked.
 template <class T>
 void vector3_property(py::class_<T>& cls, const char* name, Eigen::Vector3d T::*member, const char* doc) {

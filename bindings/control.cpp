@@ -196,7 +196,10 @@ Modes DISABLED, FREE, LOCKED, ADJUSTMENT, FAULT; faults latch until recover().)d
       .def("recover", &Supervisor::recover, py::arg("t"))
       .def(
           "attach_estimator",
-          [](Supervisor& s, std::shared_ptr<JacobianEstimator> e) { s.attach_estimator(std::move(e)); },
+          [](Supervisor& s, std::shared_ptr<JacobianEstimator> e) {
+            check_not_in_use(e.get(), "Supervisor.attach_estimator");
+            s.attach_estimator(std::move(e));
+          },
           py::arg("estimator"),
           "Attach an estimator of J (insertion frame), updated every 10 ticks; None detaches. "
           "The supervisor shares its ownership.")
@@ -226,8 +229,9 @@ for the dwell time), timeout or fault; see move_result.)doc")
       .def_property_readonly("move_result", &Supervisor::move_result, py::return_value_policy::copy)
       .def_property_readonly("move_active", &Supervisor::move_active)
       .def_property_readonly("last_workspace_check", &Supervisor::last_workspace_check)
-      .def_property_readonly("jacobian_in_base", &Supervisor::jacobian_in_base)
-      .def_property_readonly("jacobian_inverse_in_base", &Supervisor::jacobian_inverse_in_base)
+      .def_property_readonly("jacobian_in_base", &Supervisor::jacobian_in_base, py::return_value_policy::copy)
+      .def_property_readonly("jacobian_inverse_in_base", &Supervisor::jacobian_inverse_in_base,
+                             py::return_value_policy::copy)
       .def_property_readonly("estimator_updates", &Supervisor::estimator_updates)
       .def_property_readonly("estimator_fallback", &Supervisor::estimator_fallback)
       .def_property_readonly("overruns", &Supervisor::overruns)

@@ -80,7 +80,7 @@ DoubleArray rows3_array(const py::object& value, const char* name) {
 }
 
 EstimatorLimits limits_or_default(const py::object& limits) {
-  return limits.is_none() ? EstimatorLimits{} : limits.cast<EstimatorLimits>();
+  return limits.is_none() ? EstimatorLimits{} : cast_argument<EstimatorLimits>(limits, "limits", "an EstimatorLimits or None");
 }
 
 // Estimators are held by shared_ptr, so that a Supervisor (C++) can share
@@ -94,6 +94,7 @@ EstimatorClass<E> estimator_class(py::module_& m, const char* name, const std::s
 }
 
 std::shared_ptr<JacobianEstimator> shared_clone(const JacobianEstimator& e) {
+  check_not_in_use(&e, "estimator.clone");
   return std::shared_ptr<JacobianEstimator>(e.clone());
 }
 
@@ -233,20 +234,27 @@ health the counters and the last innovation.)doc") + "\n\n" + kFrameNote).c_str(
       .def(
           "update",
           [](JacobianEstimator& e, const py::object& dW, const py::object& dT) {
+            check_not_in_use(&e, "estimator.update");
             return e.update(as_vector3(dW, "dW"), as_vector3(dT, "dT"));
           },
           py::arg("dW"), py::arg("dT"), "One step from deltas dW = W_k - W_{k-1}, dT = T_k - T_{k-1}.")
       .def(
           "update_absolute",
           [](JacobianEstimator& e, const py::object& W, const py::object& T) {
+            check_not_in_use(&e, "estimator.update_absolute");
             return e.update_absolute(as_vector3(W, "W"), as_vector3(T, "T"));
           },
           py::arg("W"), py::arg("T"), "One step from the absolute samples W_k, T_k (first call: PRIMED).")
-      .def("begin_sequence", &JacobianEstimator::begin_sequence,
+      .def("begin_sequence",
+           [](JacobianEstimator& e) {
+             check_not_in_use(&e, "estimator.begin_sequence");
+             e.begin_sequence();
+           },
            "Forget the stored absolute sample (the next update_absolute primes); J is kept.")
       .def(
           "reset",
           [](JacobianEstimator& e, const py::object& J0) {
+            check_not_in_use(&e, "estimator.reset");
             if (J0.is_none())
               e.reset();
             else
@@ -256,14 +264,28 @@ health the counters and the last innovation.)doc") + "\n\n" + kFrameNote).c_str(
           "Back to the construction state (J = J0, counters, windows and covariances cleared); "
           "with J0, start from that one instead (validated: ConfigError).")
       .def_property_readonly(
-          "J", [](const JacobianEstimator& e) { return Eigen::Matrix3d(e.J()); }, "The current estimate (3, 3).")
+          "J",
+          [](const JacobianEstimator& e) {
+            check_not_in_use(&e, "estimator.J");
+            return Eigen::Matrix3d(e.J());
+          },
+          "The current estimate (3, 3).")
       .def_property_readonly(
           "J0", [](const JacobianEstimator& e) { return Eigen::Matrix3d(e.J0()); }, "The initial estimate (3, 3).")
-      .def("safe_inverse", &JacobianEstimator::safe_inverse, py::arg("min_singular_value") = kSafeInverseMinSingularValue,
+      .def("safe_inverse",
+           [](const JacobianEstimator& e, double min_singular_value) {
+             check_not_in_use(&e, "estimator.safe_inverse");
+             return e.safe_inverse(min_singular_value);
+           },
+           py::arg("min_singular_value") = kSafeInverseMinSingularValue,
            "Inverse of J with singular values clamped below at min_singular_value (default "
            "SAFE_INVERSE_MIN_SINGULAR_VALUE = 0.05): the exact inverse when J is well conditioned, "
            "never a gain above 1 / min_singular_value.")
-      .def_property_readonly("health", &JacobianEstimator::health)
+      .def_property_readonly("health",
+                             [](const JacobianEstimator& e) {
+                               check_not_in_use(&e, "estimator.health");
+                               return e.health();
+                             })
       .def_property_readonly("tissue_motion", &JacobianEstimator::tissue_motion,
                              "The tissue's own motion as this estimator sees it (TissueMotionEstimate).")
       .def_property_readonly("r_eps", &JacobianEstimator::r_eps, "Skip threshold on |dW| (m per sample).")
@@ -328,7 +350,7 @@ with trace(P) capped at max_trace (default 3 p0) against windup. Memory about
       .def(py::init([](const py::object& J0, double forgetting, double p0, double r_eps, const py::object& max_trace,
                        const py::object& limits) {
              return RlsEstimator(as_matrix3(J0, "J0"), forgetting, p0, r_eps,
-                                 max_trace.is_none() ? 0.0 : max_trace.cast<double>(), limits_or_default(limits));
+                                 max_trace.is_none() ? 0.0 : cast_argument<double>(max_trace, "max_trace", "a number or None"), limits_or_default(limits));
            }),
            py::arg("J0"), py::arg("forgetting") = 0.99, py::arg("p0") = 1e6, py::arg("r_eps") = 1e-4,
            py::arg("max_trace") = py::none(), py::arg("limits") = py::none())
@@ -562,12 +584,12 @@ statistics, statistics_apriori: ReconstructionStatistics of |error|.)doc")
                                 shape_string(T_array));
         const Eigen::Map<const MatrixX3dRowMajor> I_W(W_array.data(), W_array.shape(0), 3);
         const Eigen::Map<const MatrixX3dRowMajor> I_T(T_array.data(), T_array.shape(0), 3);
+        check_not_in_use(&estimator, "reconstruct");
         auto out = std::make_unique<PyReconstruction>();
         out->estimator_name = estimator.name();
-        {
-          py::gil_scoped_release release;
-          reconstruct_into(estimator, I_W, I_T, out->result, reset);
-        }
+        // With the GIL held: the estimator is MUTATED, and another Python
+        // thread must not see it (or mutate it) halfway through.
+        reconstruct_into(estimator, I_W, I_T, out->result, reset);
         return out;
       },
       py::arg("estimator"), py::arg("W"), py::arg("T"), py::arg("reset") = true, R"doc(

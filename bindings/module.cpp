@@ -6,7 +6,20 @@ namespace py = pybind11;
 PYBIND11_MODULE(_core, m) {
   m.doc() = "freewrist C++ core: the code that runs on the robot, bound for tests, simulation and experiments.";
   m.attr("__version__") = FREEWRIST_VERSION;
-  py::register_exception<freewrist::ConfigError>(m, "ConfigError", PyExc_ValueError);
+  static py::exception<freewrist::ConfigError> config_error(m, "ConfigError", PyExc_ValueError);
+  // A message can quote a file's bytes (a name, a line) that are not UTF-8:
+  // decode it with backslash escapes, so that the error stays a ConfigError
+  // (pybind11's own translation would raise UnicodeDecodeError instead).
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const freewrist::ConfigError& e) {
+      const std::string text = e.what();
+      PyObject* message = PyUnicode_DecodeUTF8(text.data(), static_cast<Py_ssize_t>(text.size()), "backslashreplace");
+      PyErr_SetObject(config_error.ptr(), message);
+      Py_XDECREF(message);
+    }
+  });
   freewrist::bindings::bind_model(m);
   freewrist::bindings::bind_kinematics(m);
   freewrist::bindings::bind_hal(m);

@@ -1,3 +1,6 @@
+#include <cmath>
+#include <string>
+
 #include "common.hpp"
 
 #include <cstdio>
@@ -50,8 +53,12 @@ A SimBackend and the Supervisor that drives it, run N ticks at a time in C++.
 
 SimSession(backend_config=SimBackendConfig(), controller_model=ApolloModel(),
 controller_config=ControllerConfig(), environment=None (free space)).)doc")
-      .def(py::init<const SimBackendConfig&, const ApolloModel&, const ControllerConfig&,
-                    std::shared_ptr<WristEnvironment>>(),
+      .def(py::init([](const SimBackendConfig& backend_config, const ApolloModel& controller_model,
+                       const ControllerConfig& controller_config, std::shared_ptr<WristEnvironment> environment) {
+             check_not_in_use(environment.get(), "SimSession.environment");
+             return std::make_unique<SimSession>(backend_config, controller_model, controller_config,
+                                                 std::move(environment));
+           }),
            py::arg("backend_config") = SimBackendConfig(), py::arg("controller_model") = ApolloModel(),
            py::arg("controller_config") = ControllerConfig(), py::arg("environment") = nullptr)
       .def_property_readonly("backend", &SimSession::backend, py::return_value_policy::reference_internal)
@@ -112,13 +119,13 @@ durations.)doc")
   m.def(
       "time_ticks",
       [](Supervisor& supervisor, long long n_ticks, double t0, double dt) {
-        if (n_ticks < 0) throw py::value_error("n_ticks: must be >= 0");
-        if (!(dt > 0.0)) throw py::value_error("dt: must be > 0");
+        if (n_ticks < 0 || n_ticks > kMaxBatchTicks)
+          throw py::value_error("n_ticks: must be in [0, " + std::to_string(kMaxBatchTicks) + "], got " +
+                                std::to_string(n_ticks));
+        if (!(dt > 0.0) || !std::isfinite(dt)) throw py::value_error("dt: must be finite and > 0");
         Eigen::VectorXd durations(n_ticks);
-        {
-          py::gil_scoped_release release;
-          time_ticks(supervisor, t0, dt, durations);
-        }
+        // With the GIL held: the supervisor (and its estimator) are mutated.
+        time_ticks(supervisor, t0, dt, durations);
         return durations;
       },
       py::arg("supervisor"), py::arg("n_ticks"), py::arg("t0"), py::arg("dt") = 1e-3,

@@ -21,6 +21,7 @@ void bind_sim(py::module_& m) {
       .def(
           "evaluate",
           [](WristEnvironment& env, double t, const py::object& W, const py::object& axis_previous) {
+            check_not_in_use(&env, "environment.evaluate");
             EnvironmentSample sample;
             const EnvironmentStatus status =
                 env.evaluate(t, as_vector3(W, "W"), as_vector3(axis_previous, "axis_previous"), sample);
@@ -62,7 +63,7 @@ HandGuidedEnvironment(inner, path (N, 3) base frame m, start s, period s, grip=H
            }),
            py::arg("inner"), py::arg("path"), py::arg("start"), py::arg("period"), py::arg("grip") = HandGrip())
       .def("hand_target", &HandGuidedEnvironment::hand_target, py::arg("t"))
-      .def_property_readonly("last_hand_force", &HandGuidedEnvironment::last_hand_force)
+      .def_property_readonly("last_hand_force", &HandGuidedEnvironment::last_hand_force, py::return_value_policy::copy)
       .def_property_readonly("path_end", &HandGuidedEnvironment::path_end_s)
       .def_property_readonly("inner", &HandGuidedEnvironment::inner);
 
@@ -83,6 +84,11 @@ controller's), integration step, friction, brakes, encoders.)doc");
       .def("validate", &SimBackendConfig::validate)
       .def_readwrite("plant_model", &SimBackendConfig::plant_model)
       .def_readwrite("physics_step", &SimBackendConfig::physics_step_s)
+      .def_readwrite("max_read_interval_s", &SimBackendConfig::max_read_interval_s,
+                     "Longest interval one read() integrates (s); a read further ahead fails.")
+      .def_readwrite("joint_stop_stiffness_nm_rad", &SimBackendConfig::joint_stop_stiffness_nm_rad,
+                     "Stiffness of the motorised joints' mechanical stops (at the plant model's joint limits).")
+      .def_readwrite("joint_stop_damping_nm_s_rad", &SimBackendConfig::joint_stop_damping_nm_s_rad)
       .def_readwrite("quantize_encoders", &SimBackendConfig::quantize_encoders)
       .def_readwrite("encoder_noise_std_counts", &SimBackendConfig::encoder_noise_std_counts)
       .def_readwrite("noise_seed", &SimBackendConfig::noise_seed);
@@ -95,8 +101,11 @@ controller's), integration step, friction, brakes, encoders.)doc");
       "q1..q6 at the start, rad.");
 
   py::class_<SimBackend, JointBackend>(m, "SimBackend", "The simulated Apollo behind the JointBackend interface.")
-      .def(py::init<const SimBackendConfig&, std::shared_ptr<WristEnvironment>>(), py::arg("config") = SimBackendConfig(),
-           py::arg("environment") = nullptr)
+      .def(py::init([](const SimBackendConfig& config, std::shared_ptr<WristEnvironment> environment) {
+             check_not_in_use(environment.get(), "SimBackend.environment");
+             return std::make_unique<SimBackend>(config, std::move(environment));
+           }),
+           py::arg("config") = SimBackendConfig(), py::arg("environment") = nullptr)
       .def_property(
           "external_wrist_force", [](const SimBackend& b) { return b.external_wrist_force(); },
           [](SimBackend& b, const py::object& f) {
@@ -105,7 +114,13 @@ controller's), integration step, friction, brakes, encoders.)doc");
             b.set_external_wrist_force(force);
           },
           "Force on the robot at W (base frame, N), added to the environment's.")
-      .def("set_environment", &SimBackend::set_environment, py::arg("environment"))
+      .def(
+          "set_environment",
+          [](SimBackend& b, std::shared_ptr<WristEnvironment> environment) {
+            check_not_in_use(environment.get(), "SimBackend.set_environment");
+            b.set_environment(std::move(environment));
+          },
+          py::arg("environment"))
       .def(
           "inject",
           [](SimBackend& b, InjectedFaultType type, int joint, double t_start, double t_end, double magnitude) {
@@ -120,17 +135,20 @@ noise std (rad) or the derated torque (N m). At most 16 faults.)doc")
       .def("clear_injected_faults", &SimBackend::clear_injected_faults)
       .def(
           "reset", [](SimBackend& b, const py::object& q) { b.reset(as_vector6(q, "joints")); }, py::arg("joints"))
-      .def_property_readonly("true_q_active", &SimBackend::true_q_active)
-      .def_property_readonly("true_qd_active", &SimBackend::true_qd_active)
-      .def_property_readonly("true_q_passive", &SimBackend::true_q_passive)
+      // State accessors return copies (a snapshot), never views that change as the simulation runs.
+      .def_property_readonly("true_q_active", &SimBackend::true_q_active, py::return_value_policy::copy)
+      .def_property_readonly("true_qd_active", &SimBackend::true_qd_active, py::return_value_policy::copy)
+      .def_property_readonly("true_q_passive", &SimBackend::true_q_passive, py::return_value_policy::copy)
       .def_property_readonly("true_wrist_position", &SimBackend::true_wrist_position)
       .def_property_readonly("true_tip_position", &SimBackend::true_tip_position)
-      .def_property_readonly("applied_torque", &SimBackend::applied_torque)
+      .def_property_readonly("applied_torque", &SimBackend::applied_torque, py::return_value_policy::copy)
       .def_property_readonly("brakes_engaged", &SimBackend::brakes_engaged)
       .def_property_readonly("sim_time", &SimBackend::sim_time)
       .def_property_readonly("environment_failures", &SimBackend::environment_failures)
       .def_property_readonly("last_environment_status", &SimBackend::last_environment_status)
-      .def_property_readonly("wrist_limit_hits", &SimBackend::wrist_limit_hits);
+      .def_property_readonly("wrist_limit_hits", &SimBackend::wrist_limit_hits)
+      .def_property_readonly("joint_stop_hits", &SimBackend::joint_stop_hits,
+                             "Integration steps with a motorised joint past its mechanical stop.");
 }
 
 }  // namespace bindings

@@ -113,7 +113,7 @@ py::tuple terms_tuple(const ProbeTerms& t) {
 /// C++ holds the element, even if Python drops every reference.
 std::shared_ptr<TissueElement> hold_element(const py::object& element) {
   if (element.is_none()) throw ConfigError("TissueEnvironment.add_element: the element must not be null");
-  auto cpp = element.cast<std::shared_ptr<TissueElement>>();
+  auto cpp = cast_argument<std::shared_ptr<TissueElement>>(element, "element", "a TissueElement");
   auto* keep = new py::object(element);
   TissueElement* raw = cpp.get();
   return std::shared_ptr<TissueElement>(raw, [keep, cpp](TissueElement*) mutable {
@@ -250,7 +250,7 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
              c.anchor = a;
              c.law = l;
              c.at_tip = arc_length.is_none();
-             if (!c.at_tip) c.arc_length_m = arc_length.cast<double>();
+             if (!c.at_tip) c.arc_length_m = cast_argument<double>(arc_length, "arc_length", "a number or None");
              return c;
            }),
            py::arg("name"), py::arg("anchor"), py::arg("law"), py::arg("arc_length") = py::none(),
@@ -467,10 +467,17 @@ as the environment. Usually built from a scenario file: freewrist.scenarios.load
       .def_property_readonly("has_trocar", &TissueEnvironment::has_trocar)
       .def_property_readonly("trocar_point",
                              [](const TissueEnvironment& env) { return Eigen::Vector3d(env.trocar_point()); })
-      .def("advance", &TissueEnvironment::advance, py::arg("t"), "Move creep and physiological motion to time t.")
+      .def(
+          "advance",
+          [](TissueEnvironment& env, double t) {
+            check_not_in_use(&env, "TissueEnvironment.advance");
+            env.advance(t);
+          },
+          py::arg("t"), "Move creep and physiological motion to time t.")
       .def(
           "equilibrium",
           [](TissueEnvironment& env, const py::object& W, const py::object& axis_guess) {
+            check_not_in_use(&env, "TissueEnvironment.equilibrium");
             TissueEquilibrium eq;
             env.equilibrium(as_vector3(W, "W"), as_vector3(axis_guess, "axis_guess"), eq);
             return eq;
@@ -532,8 +539,14 @@ as the environment. Usually built from a scenario file: freewrist.scenarios.load
             return terms_tuple(t);
           },
           py::arg("W"), py::arg("axis"), "(energy, grad_axis, hess_axis, grad_wrist, normal_force) at a pose.")
-      .def("reset", &TissueEnvironment::reset, "Back to the configured state (rest points, clocks, friction).")
-      .def_property_readonly("last_equilibrium", &TissueEnvironment::last_equilibrium)
+      .def(
+          "reset",
+          [](TissueEnvironment& env) {
+            check_not_in_use(&env, "TissueEnvironment.reset");
+            env.reset();
+          },
+          "Back to the configured state (rest points, clocks, friction).")
+      .def_property_readonly("last_equilibrium", &TissueEnvironment::last_equilibrium, py::return_value_policy::copy)
       .def_property_readonly("friction_force",
                              [](const TissueEnvironment& env) { return Eigen::Vector3d(env.friction_force()); });
 
@@ -541,6 +554,10 @@ as the environment. Usually built from a scenario file: freewrist.scenarios.load
       "interaction_matrix_fd",
       [](WristEnvironment& env, const py::object& W, const py::object& axis, double probe_length, double step,
          double t) {
+        if (!std::isfinite(probe_length) || !(probe_length > 0.0))
+          throw py::value_error("probe_length: must be finite and > 0 m, got " + std::to_string(probe_length));
+        if (!std::isfinite(step) || !(step > 0.0) || step > 0.01)
+          throw py::value_error("step: must be in (0, 0.01] m, got " + std::to_string(step));
         EnvironmentStatus worst;
         const Eigen::Matrix3d J = interaction_matrix_fd(env, t, as_vector3(W, "W"), as_vector3(axis, "axis"),
                                                         probe_length, step, &worst);

@@ -37,6 +37,23 @@ void require_finite(const Eigen::Ref<const Eigen::MatrixXd>& value, const std::s
   if (!value.allFinite()) fail(field, "must be finite");
 }
 
+// Plausibility bounds of a table-top arm (finite is not enough).
+constexpr double kMaxLengthM = 10.0;
+constexpr double kMaxProbeLengthM = 2.0;
+constexpr double kMaxAngleRad = 2.0 * kPi;
+constexpr double kMaxMassKg = 1000.0;
+constexpr double kMaxInertiaKgM2 = 1000.0;
+constexpr double kMaxVelocityRadS = 1000.0;
+constexpr double kMaxTorqueNm = 10000.0;
+
+void require_within(double value, double bound, const std::string& field, const char* unit) {
+  if (!(std::abs(value) <= bound)) {
+    std::ostringstream os;
+    os << "must be within +-" << bound << " " << unit << ", got " << value;
+    fail(field, os.str());
+  }
+}
+
 std::string indexed(const char* name, int i, const char* member) {
   std::ostringstream os;
   os << name << '[' << i << "]." << member;
@@ -90,6 +107,12 @@ void ApolloModel::validate() const {
     require_finite(row.a_prev_m, indexed("dh", i, "a_prev_m"));
     require_finite(row.d_m, indexed("dh", i, "d_m"));
     require_finite(row.theta_offset_rad, indexed("dh", i, "theta_offset_rad"));
+    // A table-top comanipulator: finite but absurd geometry (a 1e200 m link)
+    // would only fail later, in some derived quantity's name.
+    require_within(row.a_prev_m, kMaxLengthM, indexed("dh", i, "a_prev_m"), "m");
+    require_within(row.d_m, kMaxLengthM, indexed("dh", i, "d_m"), "m");
+    require_within(row.alpha_prev_rad, kMaxAngleRad, indexed("dh", i, "alpha_prev_rad"), "rad");
+    require_within(row.theta_offset_rad, kMaxAngleRad, indexed("dh", i, "theta_offset_rad"), "rad");
   }
   // W is the common origin of frames 4, 5, 6: rows 5 and 6 must not translate.
   for (int i = 4; i < kNumJoints; ++i) {
@@ -100,15 +123,21 @@ void ApolloModel::validate() const {
   require_finite(probe_tip_in_frame6_m, "probe_tip_in_frame6_m");
   if (probe_tip_in_frame6_m.norm() < 1e-3)
     fail("probe_tip_in_frame6_m", "the probe tip must be at least 1 mm from W");
+  if (probe_tip_in_frame6_m.norm() > kMaxProbeLengthM)
+    fail("probe_tip_in_frame6_m", "the probe tip must be within 2 m of W");
 
   for (int i = 0; i < kNumActiveJoints; ++i) {
     const LinkInertia& link = links[i];
     require_finite(link.mass_kg, indexed("links", i, "mass_kg"));
     if (link.mass_kg < 0.0) fail(indexed("links", i, "mass_kg"), "must be >= 0");
+    require_within(link.mass_kg, kMaxMassKg, indexed("links", i, "mass_kg"), "kg");
     require_finite(link.center_of_mass_m, indexed("links", i, "center_of_mass_m"));
+    if (link.center_of_mass_m.cwiseAbs().maxCoeff() > kMaxLengthM)
+      fail(indexed("links", i, "center_of_mass_m"), "must be within 10 m of its frame");
     const Eigen::Matrix3d& inertia = link.inertia_about_com_kg_m2;
     const std::string field = indexed("links", i, "inertia_about_com_kg_m2");
     require_finite(inertia, field);
+    if (inertia.cwiseAbs().maxCoeff() > kMaxInertiaKgM2) fail(field, "entries must be within 1000 kg m^2");
     if ((inertia - inertia.transpose()).cwiseAbs().maxCoeff() > 1e-12)
       fail(field, "must be symmetric");
     // Physical consistency: positive semi-definite principal moments that obey the
@@ -121,6 +150,7 @@ void ApolloModel::validate() const {
   }
   require_finite(wrist_payload_mass_kg, "wrist_payload_mass_kg");
   if (wrist_payload_mass_kg < 0.0) fail("wrist_payload_mass_kg", "must be >= 0");
+  require_within(wrist_payload_mass_kg, kMaxMassKg, "wrist_payload_mass_kg", "kg");
 
   for (int i = 0; i < kNumJoints; ++i) {
     const JointLimits& lim = joint_limits[i];
@@ -128,6 +158,10 @@ void ApolloModel::validate() const {
     require_finite(lim.position_max_rad, indexed("joint_limits", i, "position_max_rad"));
     require_finite(lim.velocity_max_rad_s, indexed("joint_limits", i, "velocity_max_rad_s"));
     require_finite(lim.torque_max_nm, indexed("joint_limits", i, "torque_max_nm"));
+    require_within(lim.position_min_rad, kMaxAngleRad, indexed("joint_limits", i, "position_min_rad"), "rad");
+    require_within(lim.position_max_rad, kMaxAngleRad, indexed("joint_limits", i, "position_max_rad"), "rad");
+    require_within(lim.velocity_max_rad_s, kMaxVelocityRadS, indexed("joint_limits", i, "velocity_max_rad_s"), "rad/s");
+    require_within(lim.torque_max_nm, kMaxTorqueNm, indexed("joint_limits", i, "torque_max_nm"), "N m");
     if (!(lim.position_min_rad < lim.position_max_rad))
       fail(indexed("joint_limits", i, "position_min_rad"), "must be < position_max_rad");
     if (!(lim.velocity_max_rad_s > 0.0))
@@ -143,6 +177,7 @@ void ApolloModel::validate() const {
     field << "encoder_counts_per_rev[" << i << "]";
     require_finite(counts, field.str());
     if (!(counts >= 1.0)) fail(field.str(), "must be >= 1");
+    if (counts > 1e12) fail(field.str(), "must be <= 1e12");
   }
   require_finite(gravity_in_base_m_s2, "gravity_in_base_m_s2");
   if (gravity_in_base_m_s2.norm() > 30.0)

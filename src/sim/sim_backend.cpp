@@ -20,12 +20,19 @@ void SimBackendConfig::validate() const {
   plant_model.validate();
   require(std::isfinite(physics_step_s) && physics_step_s > 0.0 && physics_step_s <= 0.01, "physics_step_s",
           "must be in (0, 0.01] s");
+  require(max_read_interval_s > 0.0 && max_read_interval_s <= 3600.0, "max_read_interval_s", "must be in (0, 3600] s");
   require(viscous_friction_nm_s_rad.allFinite() && viscous_friction_nm_s_rad.minCoeff() >= 0.0,
           "viscous_friction_nm_s_rad", "must be finite and >= 0");
   require(coulomb_friction_nm.allFinite() && coulomb_friction_nm.minCoeff() >= 0.0, "coulomb_friction_nm",
           "must be finite and >= 0");
   require(brake_holding_torque_nm.allFinite() && brake_holding_torque_nm.minCoeff() >= 0.0,
           "brake_holding_torque_nm", "must be finite and >= 0");
+  require(std::isfinite(joint_stop_stiffness_nm_rad) && joint_stop_stiffness_nm_rad > 0.0 &&
+              joint_stop_stiffness_nm_rad <= 1e6,
+          "joint_stop_stiffness_nm_rad", "must be in (0, 1e6] N m/rad");
+  require(std::isfinite(joint_stop_damping_nm_s_rad) && joint_stop_damping_nm_s_rad >= 0.0 &&
+              joint_stop_damping_nm_s_rad <= 1e5,
+          "joint_stop_damping_nm_s_rad", "must be in [0, 1e5] N m s/rad");
   require(std::isfinite(encoder_noise_std_counts) && encoder_noise_std_counts >= 0.0, "encoder_noise_std_counts",
           "must be finite and >= 0");
   require(initial_joints_rad.allFinite(), "initial_joints_rad", "must be finite");
@@ -63,6 +70,7 @@ void SimBackend::reset(const Vector6d& joints_rad) {
   has_previous_measure_ = false;
   environment_failures_ = 0;
   wrist_limit_hits_ = 0;
+  joint_stop_hits_ = 0;
   environment_->reset();
   update_wrist_from_environment();
   if (last_environment_status_ == EnvironmentStatus::kInvalidInput)
@@ -155,15 +163,29 @@ void SimBackend::integrate_step(double h) noexcept {
   ArmDynamics dynamics;
   plant_.dynamics(q_, qd_, dynamics);
   const Eigen::Matrix3d& M = dynamics.mass_matrix;
-  const Eigen::Vector3d tau_other =
+  Eigen::Vector3d tau_other =
       tau_applied_ - dynamics.bias_torque +
       dynamics.wrist_jacobian.transpose() * (O_environment_force_ + O_external_force_);
+  // Mechanical stops: a spring past the limit (explicit) and a damper (implicit, below).
+  Eigen::Vector3d stop_damping = Eigen::Vector3d::Zero();
+  bool at_stop = false;
+  for (int i = 0; i < kNumActiveJoints; ++i) {
+    const double past_max = q_(i) - limits[i].position_max_rad;
+    const double past_min = q_(i) - limits[i].position_min_rad;
+    const double penetration = past_max > 0.0 ? past_max : (past_min < 0.0 ? past_min : 0.0);
+    if (penetration != 0.0) {
+      tau_other(i) -= config_.joint_stop_stiffness_nm_rad * penetration;
+      stop_damping(i) = config_.joint_stop_damping_nm_s_rad;
+      at_stop = true;
+    }
+  }
+  if (at_stop) ++joint_stop_hits_;
 
   // Implicit velocity step with set-valued (Coulomb + brake) friction:
   // (M/h + B) v = M qd / h + tau_other + tau_f, |tau_f,i| <= c_i, tau_f opposes v.
   // Solved by projected Gauss-Seidel (A is symmetric positive definite).
   Eigen::Matrix3d A = M / h;
-  A.diagonal() += config_.viscous_friction_nm_s_rad;
+  A.diagonal() += config_.viscous_friction_nm_s_rad + stop_damping;
   const Eigen::Vector3d rhs = M * qd_ / h + tau_other;
   Eigen::Vector3d capacity = config_.coulomb_friction_nm;
   if (brakes_engaged_) capacity += config_.brake_holding_torque_nm;
@@ -219,13 +241,14 @@ void SimBackend::apply_encoder_faults(double t_s, JointState& state) noexcept {
 }
 
 bool SimBackend::do_read(double t_s, JointState& state) noexcept {
-  if (!std::isfinite(t_s)) return false;
+  if (!(std::abs(t_s) <= kMaxSimTimeS)) return false;  // NaN, Inf, or where 1 ms steps no longer add up
   if (fault_active(InjectedFaultType::kReadError, t_s)) return false;
   if (!time_started_) {
     t_ = t_s;
     time_started_ = true;
   }
-  if (t_s < t_ - 1e-12) return false;  // time runs forward only
+  if (t_s < t_ - 1e-12) return false;                         // time runs forward only
+  if (t_s - t_ > config_.max_read_interval_s) return false;  // bounded work per read
   const double h_max = config_.physics_step_s;
   while (t_s - t_ > 1e-12) {
     const double remaining = t_s - t_;

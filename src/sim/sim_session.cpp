@@ -18,6 +18,9 @@ void check_run_arguments(const char* owner, Eigen::Index n_ticks,
 }
 
 void Trajectory::resize(Eigen::Index n) {
+  if (n < 0 || n > kMaxBatchTicks)
+    throw ConfigError("n_ticks: must be in [0, " + std::to_string(kMaxBatchTicks) +
+                      "] per batch call (1000 s at 1 kHz; run in several calls), got " + std::to_string(n));
   TickRecords::resize(n);
   for (MatrixX3dRowMajor* m : {&O_W_true, &O_T_true, &O_external_force}) m->resize(n, 3);
 }

@@ -30,10 +30,20 @@ struct SimBackendConfig {
   ApolloModel plant_model;
   /// Largest integration step (semi-implicit Euler, friction solved implicitly).
   double physics_step_s = 1e-3;
+  /// Longest interval one read() integrates: a read further ahead fails (a
+  /// read error, which the supervisor latches) instead of integrating for
+  /// hours with the caller blocked. In (0, 3600] s.
+  double max_read_interval_s = 10.0;
   Eigen::Vector3d viscous_friction_nm_s_rad = Eigen::Vector3d::Constant(0.3);
   Eigen::Vector3d coulomb_friction_nm = Eigen::Vector3d::Constant(0.05);
   /// Static holding torque of each brake.
   Eigen::Vector3d brake_holding_torque_nm = Eigen::Vector3d(30.0, 40.0, 30.0);
+  /// The motorised joints' mechanical stops, at the plant model's
+  /// joint_limits: a stiff spring and a damper that act only past the limit
+  /// (the damper solved implicitly with the friction). 3 N m against a stop
+  /// holds it 0.3 mrad past the limit.
+  double joint_stop_stiffness_nm_rad = 1e4;
+  double joint_stop_damping_nm_s_rad = 50.0;
   bool quantize_encoders = true;
   /// Gaussian encoder noise, in counts (0 = none), seeded for reproducibility.
   double encoder_noise_std_counts = 0.0;
@@ -43,6 +53,10 @@ struct SimBackendConfig {
   /// Throws ConfigError naming the first invalid field.
   void validate() const;
 };
+
+/// Simulated time is kept within +-kMaxSimTimeS: beyond it a 1 ms step no
+/// longer advances a double's clock (a read there fails).
+inline constexpr double kMaxSimTimeS = 1e9;
 
 class SimBackend final : public JointBackend {
  public:
@@ -83,6 +97,8 @@ class SimBackend final : public JointBackend {
   EnvironmentStatus last_environment_status() const { return last_environment_status_; }
   /// Passive-wrist solves that hit the border of the reachable axes.
   std::uint64_t wrist_limit_hits() const { return wrist_limit_hits_; }
+  /// Integration steps in which a motorised joint was past its stop (since the last reset).
+  std::uint64_t joint_stop_hits() const { return joint_stop_hits_; }
 
  protected:
   bool on_configure() override;
@@ -126,6 +142,7 @@ class SimBackend final : public JointBackend {
   std::uint64_t environment_failures_ = 0;
   EnvironmentStatus last_environment_status_ = EnvironmentStatus::kOk;
   std::uint64_t wrist_limit_hits_ = 0;
+  std::uint64_t joint_stop_hits_ = 0;
   FaultSchedule faults_;
   std::array<double, kNumJoints> stuck_reading_{};
   std::array<bool, kNumJoints> stuck_captured_{};

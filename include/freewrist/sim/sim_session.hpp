@@ -17,9 +17,14 @@ namespace freewrist {
 
 /// One row per tick (base frame, SI units): what the supervisor recorded, and
 /// the simulator's ground truth.
+/// The most ticks one batch call records (1000 s at 1 kHz, about 0.5 GB of
+/// trajectory): a larger request is a ConfigError, not an out-of-memory abort.
+inline constexpr Eigen::Index kMaxBatchTicks = 1'000'000;
+
 struct Trajectory : TickRecords {
   MatrixX3dRowMajor O_W_true, O_T_true, O_external_force;
 
+  /// n rows, 0 <= n <= kMaxBatchTicks (ConfigError otherwise).
   void resize(Eigen::Index n);
   /// Keeps the first n rows.
   void truncate(Eigen::Index n);

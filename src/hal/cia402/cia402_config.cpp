@@ -1,5 +1,6 @@
 #include "freewrist/hal/cia402/cia402_config.hpp"
 
+#include "freewrist/bounded_read.hpp"
 #include "freewrist/hal/cia402/can_bits.hpp"
 #include "freewrist/hal/cia402/canopen.hpp"
 #include "freewrist/hal/cia402/eds.hpp"
@@ -804,12 +805,9 @@ Cia402Config parse_cia402_config(const std::string& text, const std::string& sou
 }
 
 Cia402Config load_cia402_config(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open the CiA 402 configuration file");
-  std::ostringstream text;
-  text << in.rdbuf();
   const std::size_t slash = path.find_last_of('/');
-  return parse_cia402_config(text.str(), path, slash == std::string::npos ? "." : path.substr(0, slash));
+  return parse_cia402_config(read_config_file(path, "CiA 402 configuration file"), printable_path(path),
+                             slash == std::string::npos ? "." : path.substr(0, slash));
 }
 
 }  // namespace freewrist

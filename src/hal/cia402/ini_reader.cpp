@@ -1,5 +1,7 @@
 #include "freewrist/hal/cia402/ini_reader.hpp"
 
+#include "freewrist/bounded_read.hpp"
+
 #include <cctype>
 #include <fstream>
 #include <set>
@@ -84,11 +86,7 @@ IniDocument parse_ini(const std::string& text, const std::string& source, const 
 }
 
 IniDocument read_ini_file(const std::string& path, const IniSyntax& syntax) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open the file");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return parse_ini(text.str(), path, syntax);
+  return parse_ini(read_config_file(path, "INI file"), printable_path(path), syntax);
 }
 
 }  // namespace freewrist

@@ -388,6 +388,11 @@ EnvironmentStatus TissueEnvironment::evaluate(double t_s, const Eigen::Vector3d&
 Eigen::Matrix3d interaction_matrix_fd(WristEnvironment& environment, double t_s, const Eigen::Vector3d& O_W,
                                       const Eigen::Vector3d& O_axis, double probe_length_m, double step_m,
                                       EnvironmentStatus* worst) noexcept {
+  if (!std::isfinite(step_m) || !(step_m > 0.0) || !std::isfinite(probe_length_m) || !O_W.allFinite() ||
+      !O_axis.allFinite()) {
+    if (worst) *worst = EnvironmentStatus::kInvalidInput;
+    return Eigen::Matrix3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  }
   auto* tissue = dynamic_cast<TissueEnvironment*>(&environment);
   EnvironmentStatus worst_status = EnvironmentStatus::kOk;
   const auto tip = [&](const Eigen::Vector3d& W) {
@@ -411,6 +416,8 @@ Eigen::Matrix3d interaction_matrix_fd(WristEnvironment& environment, double t_s,
     const Eigen::Vector3d h = step_m * Eigen::Vector3d::Unit(i);
     J.col(i) = (tip(O_W + h) - tip(O_W - h)) / (2.0 * step_m);
   }
+  // A difference that overflowed is no derivative: say so rather than return it as OK.
+  if (!J.allFinite()) worst_status = EnvironmentStatus::kInvalidInput;
   if (worst) *worst = worst_status;
   return J;
 }

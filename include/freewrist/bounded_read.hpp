@@ -1,0 +1,73 @@
+// Reading a configuration file whole, with bounds: a regular file, at most
+// max_bytes, a path without NUL bytes. What a loader is given may be a
+// directory, /dev/zero, a FIFO, a huge file or a path with a NUL in it (from
+// Python); each is a ConfigError naming the file, never a crash, a hang, an
+// out-of-memory abort or another file read in its place.
+#pragma once
+
+#include <sys/stat.h>
+
+#include <cerrno>
+#include <cstddef>
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "freewrist/config_error.hpp"
+
+namespace freewrist {
+
+/// Configuration files are small: 1 MiB is far above any real one.
+inline constexpr std::size_t kMaxConfigFileBytes = std::size_t{1} << 20;
+
+/// The path as it can be printed: control bytes and NUL as \xNN.
+inline std::string printable_path(const std::string& path) {
+  std::string out;
+  for (const char c : path) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u < 0x20 || u == 0x7f) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\x%02x", u);
+      out += b;
+    } else {
+      out += c;
+    }
+  }
+  return out;
+}
+
+/// The whole text of the file at path; ConfigError "<what> '<path>': <why>"
+/// when it is not a readable regular file of at most max_bytes.
+inline std::string read_config_file(const std::string& path, const char* what,
+                                    std::size_t max_bytes = kMaxConfigFileBytes) {
+  const std::string name = std::string(what) + " '" + printable_path(path) + "'";
+  if (path.empty()) throw ConfigError(std::string(what) + ": the path is empty");
+  if (path.find('\0') != std::string::npos) throw ConfigError(name + ": the path contains a NUL byte");
+  struct stat info {};
+  if (::stat(path.c_str(), &info) != 0) throw ConfigError(name + ": cannot open: " + std::strerror(errno));
+  if (S_ISDIR(info.st_mode)) throw ConfigError(name + ": is a directory, not a file");
+  if (!S_ISREG(info.st_mode)) throw ConfigError(name + ": not a regular file (a device, FIFO or socket)");
+  if (static_cast<unsigned long long>(info.st_size) > max_bytes)
+    throw ConfigError(name + ": too large (" + std::to_string(info.st_size) + " bytes, at most " +
+                      std::to_string(max_bytes) + ")");
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw ConfigError(name + ": cannot open: " + std::strerror(errno));
+  std::string text;
+  char buffer[65536];
+  std::size_t n = 0;
+  // Bounded even if the file grows while it is read.
+  while ((n = std::fread(buffer, 1, sizeof buffer, f)) > 0) {
+    text.append(buffer, n);
+    if (text.size() > max_bytes) {
+      std::fclose(f);
+      throw ConfigError(name + ": too large (more than " + std::to_string(max_bytes) + " bytes)");
+    }
+  }
+  const bool failed = std::ferror(f) != 0;
+  const int error_number = errno;
+  std::fclose(f);
+  if (failed) throw ConfigError(name + ": read failed: " + std::strerror(error_number));
+  return text;
+}
+
+}  // namespace freewrist
