@@ -8,11 +8,13 @@ summarises the trajectories.
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from . import _core as core
+from .cli_args import float_in
 
 
 @dataclass
@@ -28,6 +30,8 @@ class DemoSummary:
     all_torques_finite: bool
     final_mode: str
     ticks: int
+    fault: str = "none"                # the supervisor's latched fault cause, if the session faulted
+    fault_time_s: float | None = None  # when it latched (s since enable)
 
 
 def run_demo(push_n: float = 5.0, free_push_n: float = 2.0) -> tuple[DemoSummary, dict]:
@@ -75,15 +79,31 @@ def run_demo(push_n: float = 5.0, free_push_n: float = 2.0) -> tuple[DemoSummary
         final_mode=core.Mode(int(locked.mode[-1])).name,
         ticks=int(sum(len(p) for p in phases.values())),
     )
+    if session.supervisor.mode == core.Mode.FAULT:
+        summary.fault = session.supervisor.fault_cause.name
+        times = np.concatenate([p.t for p in phases.values()])
+        modes = np.concatenate([p.mode for p in phases.values()])
+        faulted = np.nonzero(modes == int(core.Mode.FAULT))[0]
+        summary.fault_time_s = float(times[faulted[0]]) if faulted.size else None
     return summary, phases
 
 
 def format_summary(s: DemoSummary) -> str:
+    if s.fault != "none":
+        when = f" at {s.fault_time_s:.3f} s" if s.fault_time_s is not None else ""
+        return "\n".join([
+            "freewrist demo: simulated Apollo, free space, 1 kHz torque loop",
+            f"  FAULT {s.fault}{when}: the supervisor latched a fault (brakes on); the session's figures"
+            f" are not a controller's response to a {s.locked_push_n:g} N push",
+            f"  torques: max |tau| per joint {s.max_abs_torque_nm} N m (limits {s.torque_limit_nm}),"
+            f" all finite: {s.all_torques_finite}",
+            f"  {s.ticks} ticks, final mode {s.final_mode}",
+        ])
     lines = [
         "freewrist demo: simulated Apollo, free space, 1 kHz torque loop",
         f"  FREE   : a {2.0:.0f} N hand push moved W by {s.free_push_displacement_mm:8.2f} mm;"
         f" hands off, W drifted {s.free_hold_drift_mm:.4f} mm over 2 s",
-        f"  LOCKED : a {s.locked_push_n:.0f} N push deflected W by at most {s.locked_max_deflection_mm:.2f} mm"
+        f"  LOCKED : a {s.locked_push_n:g} N push deflected W by at most {s.locked_max_deflection_mm:.2f} mm"
         f" (soft), error {s.locked_final_error_mm:.4f} mm at the end with the push still on",
         f"           below 0.1 mm for good after {s.locked_settle_time_s:.2f} s (integral action)",
         f"  torques: max |tau| per joint {s.max_abs_torque_nm} N m (limits {s.torque_limit_nm}),"
@@ -98,13 +118,17 @@ def _command(args) -> int:
     print(format_summary(summary))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
-            json.dump(asdict(summary), f, indent=2)
+            json.dump(asdict(summary), f, indent=2, allow_nan=False)
         print(f"  summary written to {args.json}")
+    if summary.fault != "none":
+        print(f"freewrist demo: the session ended in FAULT ({summary.fault})", file=sys.stderr)
+        return 3
     return 0
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("demo", help="a short simulated session: FREE, then LOCKED with a push")
-    parser.add_argument("--push", type=float, default=5.0, help="push at W in LOCKED, N (default 5)")
+    parser.add_argument("--push", type=float_in(-1000.0, 1000.0), default=5.0,
+                        help="push at W in LOCKED, N, in [-1000, 1000] (default 5; exit 3 if the session faults)")
     parser.add_argument("--json", metavar="FILE", help="also write the summary as JSON")
     parser.set_defaults(func=_command)

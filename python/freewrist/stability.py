@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core as core
+from .cli_args import float_in
 
 
 def _expm(matrix: np.ndarray) -> np.ndarray:
@@ -201,5 +202,6 @@ def _command(args) -> int:
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("stability", help="stability margin of the LOCKED loop against tissue stiffness")
-    parser.add_argument("--max-stiffness", type=float, default=2000.0, help="upper end of the range, N/m at W")
+    parser.add_argument("--max-stiffness", type=float_in(0.0, 1e7, lo_open=True), default=2000.0,
+                        help="upper end of the range, N/m at W, in (0, 1e7] (default 2000)")
     parser.set_defaults(func=_command)

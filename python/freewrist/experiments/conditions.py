@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass, field
 
 from .. import _core as core
+from ..cli_args import float_in
 
 __all__ = ["Conditions", "BASELINE", "add_arguments", "from_arguments"]
 
@@ -129,7 +130,7 @@ def add_arguments(parser) -> None:
     g.add_argument("--linear-tissue", action="store_true", help="no stiffening with deflection")
     g.add_argument("--no-friction", action="store_true", help="no friction on the probe's shaft")
     g.add_argument("--no-explore", action="store_true", help="no FREE sweep by the hand before the moves")
-    g.add_argument("--min-singular-value", type=float, help="J's refusal threshold (default: the controller's)")
+    g.add_argument("--min-singular-value", type=float_in(0.0, 1e3, lo_open=True), help="J's refusal threshold (default: the controller's)")
     g.add_argument("--estimator-param", action="append", default=[], metavar="NAME=VALUE",
                    help="an estimator parameter on top of the paper's (repeatable), e.g. alpha=0.05")
 

@@ -51,6 +51,7 @@ from .. import scenarios
 from . import conditions as conditions_module
 from . import population as population_module
 from .conditions import BASELINE, Conditions
+from ..cli_args import int_in, seed as seed_arg
 from .targeting import (DEFAULT_ESTIMATOR, DONE, _nominal_J, accounting_cells, estimator_names, make_rig, move,
                         paper_estimator, return_to_centre, square_targets, summarize_moves)
 
@@ -413,8 +414,8 @@ def register(subparsers) -> None:
     from ..sweep.cli import executor_arguments
 
     p = subparsers.add_parser("monte-carlo", help="targeting over N randomised patients: every move accounted")
-    p.add_argument("--patients", type=int, default=20, help="number of patients (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the patients (default 0)")
+    p.add_argument("--patients", type=int_in(1, 100_000), default=20, help="number of patients (default 20)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the patients (default 0)")
     p.add_argument("--estimator", action="append", choices=estimator_names(), help="estimator (repeatable; default"
                    f" {', '.join(ESTIMATORS)})")
     p.add_argument("--population", choices=POPULATIONS, default="vagina",

@@ -24,6 +24,7 @@ import numpy as np
 from .. import _core as core
 from .. import protocols, replay, scenarios, tissue
 from . import paper
+from ..cli_args import seed as seed_arg
 
 # Estimators of the study: (name as in freewrist replay, label, J0).
 STUDY_ESTIMATORS = [
@@ -354,7 +355,7 @@ def _command(args) -> int:
 def register(subparsers) -> None:
     parser = subparsers.add_parser("reconstruction",
                                    help="the paper's reconstruction study (movements 1 and 2) on the simulator")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the movements and encoders (default 1)")
+    parser.add_argument("--seed", type=seed_arg, default=1, help="seed of the movements and encoders (default 1)")
     parser.add_argument("--out", default="out/reconstruction", help="output folder (default out/reconstruction)")
     parser.add_argument("--no-quantisation", action="store_true", help="ablation: exact encoders")
     parser.add_argument("--initial-J", choices=INITIAL_J, default="paper",

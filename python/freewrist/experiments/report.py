@@ -24,6 +24,7 @@ from . import ablation, monte_carlo, paper, reconstruction, targeting
 from .ablation import Variant
 from .conditions import Conditions
 from .targeting import DEFAULT_ESTIMATOR
+from ..cli_args import int_in, seed as seed_arg
 
 # The project's targets (the report prints each beside the paper's).
 TARGET_REFUSAL_RATE = 0.10        # refused / reachable moves, Monte Carlo, default estimator
@@ -357,8 +358,8 @@ def _command(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("report", help="every study on the built-in defaults: one Markdown report with PNGs")
     p.add_argument("--out", default="out/report", help="output folder (default out/report)")
-    p.add_argument("--patients", type=int, default=12, help="Monte Carlo patients (default 12)")
-    p.add_argument("--seed", type=int, default=1, help="seed of every study (default 1)")
-    p.add_argument("--target-patients", type=int, default=40,
+    p.add_argument("--patients", type=int_in(1, 100_000), default=12, help="Monte Carlo patients (default 12)")
+    p.add_argument("--seed", type=seed_arg, default=1, help="seed of every study (default 1)")
+    p.add_argument("--target-patients", type=int_in(1, 100_000), default=40,
                    help="patients of the target figures' larger populations (default 40, seed 0)")
     p.set_defaults(func=_command)

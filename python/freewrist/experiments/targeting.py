@@ -37,6 +37,7 @@ from ..progress import Progress
 from . import conditions as conditions_module
 from . import paper
 from .conditions import BASELINE, Conditions
+from ..cli_args import int_in
 
 SCENARIO = "targeting_phantom"
 FIXED_RCM_J = np.array(paper.FIXED_LEVER_ARM_J)
@@ -810,7 +811,7 @@ def _closed_loop_command(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("targeting", help="open-loop targeting: the paper's 24-move square and Table 2")
-    p.add_argument("--rounds", type=int, default=3, help="rounds of the square (default 3: 24 moves)")
+    p.add_argument("--rounds", type=int_in(1, 1000), default=3, help="rounds of the square (default 3: 24 moves)")
     p.add_argument("--estimator", action="append", choices=estimator_names(),
                    help="model (repeatable; default: the paper's and the default estimator)")
     p.add_argument("--out", default="out/targeting", help="output folder (default out/targeting)")

@@ -5,15 +5,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..cli_args import int_in
+
 EXIT_INTERRUPTED = 130  # as a shell reports a process stopped by SIGINT
 
 
 def executor_arguments(parser) -> None:
     """--workers / --scheduler / --dask-local / --in-process (at most one)."""
-    parser.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    parser.add_argument("--workers", type=int_in(1, 1024), help="local worker processes (default: one per core)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                         help="run on this Dask scheduler's workers (each must have this freewrist installed)")
-    parser.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster of N workers")
+    parser.add_argument("--dask-local", type=int_in(1, 1024), metavar="N", help="start a Dask LocalCluster of N workers")
     parser.add_argument("--in-process", action="store_true", help="run every task in this process (debugging)")
 
 
