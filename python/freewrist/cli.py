@@ -36,9 +36,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def parse(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> argparse.Namespace:
+    """parse_args, and refuse what argparse lets through unconverted: `--opt=--`
+    leaves an option's value as [] without calling its type (SystemExit 2)."""
+    args = parser.parse_args(argv)
+    subparser = parser._subparsers._group_actions[0].choices.get(getattr(args, "command", None))  # noqa: SLF001
+    for action in (subparser._actions if subparser else []):  # noqa: SLF001
+        value = getattr(args, action.dest, None)
+        if action.nargs is None and action.type is not None and isinstance(value, list):
+            subparser.error(f"argument {'/'.join(action.option_strings)}: expected one value")
+    return args
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parse(parser, argv)
     try:
         return int(args.func(args) or 0)
     except (ValueError, OSError) as error:  # configuration and file errors: a clear line, no traceback

@@ -59,6 +59,9 @@ BAD = ("crash", "hang", "unclear", "accepted_invalid", "half_written")
 # "all defaults", /dev/zero without bound and overflow the stack on deep nesting.
 SPECIAL_FILE_LOADERS = ("cia402",)
 DEEP_NESTING_LOADERS: tuple[str, ...] = ()
+# ... and raise UnicodeDecodeError for a non-UTF-8 byte (in the message's
+# file, field or reason): until then their mutations stay valid UTF-8.
+NON_UTF8_LOADERS = ("cia402",)
 
 HOSTILE_NUMBERS = ["nan", "inf", "-inf", "1e308", "-1e308", "1e400", "1e-320", "-0.0", "0", "-1",
                    "99999999999999999999999", "0x10", "1_000", "+", "", "1e", "true", "\"3\"", "[]", "{}"]
@@ -174,6 +177,8 @@ def run_loader_case(fw, rng: np.random.Generator, tmp: Path) -> tuple[str, str]:
         loader = str(rng.choice(list(files)))
         source = files[loader][int(rng.integers(len(files[loader])))]
         kind, data = mutate(rng, source.read_bytes(), loader)
+        if loader not in NON_UTF8_LOADERS:
+            data = data.decode("utf-8", "ignore").encode("utf-8")
         if kind == "nested" and loader in DEEP_NESTING_LOADERS and rng.random() < 0.3:
             depth = int(rng.integers(1000, 120000))
             data = b"a = " + b"{b = " * depth + b"1" + b"}" * depth if loader != "cia402" else b"[" * depth
@@ -314,6 +319,8 @@ def run_cli_case(parser, rng: np.random.Generator) -> tuple[str, str]:
     import contextlib
     import io
 
+    from freewrist import cli
+
     (command, option), valid = list(CLI_OPTIONS.items())[int(rng.integers(len(CLI_OPTIONS)))]
     if rng.random() < 0.3:
         text = str(rng.choice(["1", "2", "7", "12", "100", "0.5", "5", "-5", "1000", "2000"]))
@@ -323,7 +330,7 @@ def run_cli_case(parser, rng: np.random.Generator) -> tuple[str, str]:
     err = io.StringIO()
     try:
         with contextlib.redirect_stderr(err):
-            args = parser.parse_args(argv)
+            args = cli.parse(parser, argv)
     except SystemExit as exit_:
         message = err.getvalue()
         if exit_.code == 2 and option in message and "Traceback" not in message:
