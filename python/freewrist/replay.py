@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core as core
+from .cli_args import finite_float, int_in
 
 PERIOD_S = 0.01
 POSITION_COLUMNS = ["W_x", "W_y", "W_z", "T_x", "T_y", "T_z"]
@@ -426,16 +427,16 @@ def register(subparsers) -> None:
                         help="initial J in the insertion frame: 3 numbers (diagonal) or 9 (row-major);"
                              " default the paper's diag(-0.15, 1, -0.15); 'fixed' keeps it. Negative first value:"
                         " write --J0=-0.15,1,-0.15")
-    parser.add_argument("--r-eps", type=float, help="skip threshold on |dW| per sample, m (default 1e-4)")
-    parser.add_argument("--alpha", type=float, help="Broyden gain (default 0.5)")
-    parser.add_argument("--lam", type=float, help="ALAM filter gain lambda (default 0.6)")
-    parser.add_argument("--alam-window", type=int, help="ALAM least-squares window, samples (default 1)")
-    parser.add_argument("--forgetting", type=float, help="RLS forgetting factor (default 0.99)")
-    parser.add_argument("--process-noise", type=float, help="Kalman process noise per update (default 1e-6)")
-    parser.add_argument("--measurement-noise", type=float, help="Kalman measurement noise, m^2 (default 1e-10)")
-    parser.add_argument("--leak", type=float, help="leaky Broyden leak per update (default 1e-3)")
-    parser.add_argument("--fulcrum-window", type=int, help="fulcrum window, samples (default 50)")
-    parser.add_argument("--up", type=float, nargs=3, default=(0.0, 0.0, 1.0), metavar=("X", "Y", "Z"),
+    parser.add_argument("--r-eps", type=finite_float, help="skip threshold on |dW| per sample, m (default 1e-4)")
+    parser.add_argument("--alpha", type=finite_float, help="Broyden gain (default 0.5)")
+    parser.add_argument("--lam", type=finite_float, help="ALAM filter gain lambda (default 0.6)")
+    parser.add_argument("--alam-window", type=int_in(1, 100_000), help="ALAM least-squares window, samples (default 1)")
+    parser.add_argument("--forgetting", type=finite_float, help="RLS forgetting factor (default 0.99)")
+    parser.add_argument("--process-noise", type=finite_float, help="Kalman process noise per update (default 1e-6)")
+    parser.add_argument("--measurement-noise", type=finite_float, help="Kalman measurement noise, m^2 (default 1e-10)")
+    parser.add_argument("--leak", type=finite_float, help="leaky Broyden leak per update (default 1e-3)")
+    parser.add_argument("--fulcrum-window", type=int_in(1, 100_000), help="fulcrum window, samples (default 50)")
+    parser.add_argument("--up", type=finite_float, nargs=3, default=(0.0, 0.0, 1.0), metavar=("X", "Y", "Z"),
                         help="reference up vector of the insertion frame, base frame (default 0 0 1)")
     parser.add_argument("--no-resample", action="store_true",
                         help="do not resample a log whose period is not 10 ms (warn only)")

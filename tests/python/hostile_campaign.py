@@ -307,11 +307,24 @@ CLI_OPTIONS = {
     ("monte-carlo", "--patients"): lambda v: isinstance(v, int) and 1 <= v <= 100_000,
     ("monte-carlo", "--seed"): lambda v: isinstance(v, int) and 0 <= v <= 2**32 - 1,
     ("monte-carlo", "--workers"): lambda v: isinstance(v, int) and 1 <= v <= 1024,
+    ("monte-carlo", "--dask-local"): lambda v: isinstance(v, int) and 1 <= v <= 1024,
     ("report", "--patients"): lambda v: isinstance(v, int) and 1 <= v <= 100_000,
     ("report", "--seed"): lambda v: isinstance(v, int) and 0 <= v <= 2**32 - 1,
     ("reconstruction", "--seed"): lambda v: isinstance(v, int) and 0 <= v <= 2**32 - 1,
     ("stability", "--max-stiffness"): lambda v: isinstance(v, float) and 0 < v <= 1e7,
     ("demo", "--push"): lambda v: isinstance(v, float) and -1000 <= v <= 1000,
+    ("report", "--target-patients"): lambda v: isinstance(v, int) and 1 <= v <= 100_000,
+    ("targeting", "--min-singular-value"): lambda v: isinstance(v, float) and 0 < v <= 1e3,
+    ("closed-loop", "--min-singular-value"): lambda v: isinstance(v, float) and 0 < v <= 1e3,
+    ("sweep", "--workers"): lambda v: isinstance(v, int) and 1 <= v <= 1024,
+    ("sweep", "--dask-local"): lambda v: isinstance(v, int) and 1 <= v <= 1024,
+    ("ablation", "--patients"): lambda v: isinstance(v, int) and 1 <= v <= 100_000,
+    ("ablation", "--seed"): lambda v: isinstance(v, int) and 0 <= v <= 2**32 - 1,
+    ("ablation", "--rounds"): lambda v: isinstance(v, int) and 1 <= v <= 1000,
+    ("ablation", "--workers"): lambda v: isinstance(v, int) and 1 <= v <= 1024,
+    ("replay", "--alpha"): lambda v: isinstance(v, float) and math.isfinite(v),
+    ("replay", "--r-eps"): lambda v: isinstance(v, float) and math.isfinite(v),
+    ("replay", "--fulcrum-window"): lambda v: isinstance(v, int) and 1 <= v <= 100_000,
 }
 
 
@@ -326,7 +339,7 @@ def run_cli_case(parser, rng: np.random.Generator) -> tuple[str, str]:
         text = str(rng.choice(["1", "2", "7", "12", "100", "0.5", "5", "-5", "1000", "2000"]))
     else:
         text = str(rng.choice(HOSTILE_ARGS))
-    argv = [command, f"{option}={text}"]
+    argv = [command, f"{option}={text}"] + (["log.csv"] if command == "replay" else [])
     err = io.StringIO()
     try:
         with contextlib.redirect_stderr(err):

@@ -26,6 +26,7 @@ from pathlib import Path
 from ..progress import Progress
 from . import monte_carlo, reconstruction, targeting
 from .conditions import BASELINE, Conditions
+from ..cli_args import int_in, seed as seed_arg
 
 
 @dataclass(frozen=True)
@@ -178,14 +179,14 @@ def _run(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("ablation", help="a study with each effect turned off, beside the run as shipped")
     p.add_argument("study", choices=("monte-carlo", "figure11", "reconstruction"))
-    p.add_argument("--patients", type=int, default=12, help="monte-carlo: patients (default 12)")
-    p.add_argument("--seed", type=int, default=1,
+    p.add_argument("--patients", type=int_in(1, 100_000), default=12, help="monte-carlo: patients (default 12)")
+    p.add_argument("--seed", type=seed_arg, default=1,
                    help="monte-carlo: seed of the patients; reconstruction: of the movements (default 1)")
     p.add_argument("--estimator", action="append", choices=targeting.estimator_names(),
                    help=f"monte-carlo: estimator (repeatable; default broyden and {targeting.DEFAULT_ESTIMATOR})")
     p.add_argument("--law", choices=("open", "closed", "both"), default="open", help="monte-carlo: tip law")
     p.add_argument("--population", choices=monte_carlo.POPULATIONS, default="vagina")
-    p.add_argument("--rounds", type=int, default=3, help="figure11: rounds of the square (default 3)")
-    p.add_argument("--workers", type=int, help="monte-carlo: worker processes (default: every core)")
+    p.add_argument("--rounds", type=int_in(1, 1000), default=3, help="figure11: rounds of the square (default 3)")
+    p.add_argument("--workers", type=int_in(1, 1024), help="monte-carlo: worker processes (default: every core)")
     p.add_argument("--out", default="out/ablation", help="output folder (default out/ablation)")
     p.set_defaults(func=_run)
