@@ -166,7 +166,8 @@ void SimBackend::integrate_step(double h) noexcept {
   Eigen::Vector3d tau_other =
       tau_applied_ - dynamics.bias_torque +
       dynamics.wrist_jacobian.transpose() * (O_environment_force_ + O_external_force_);
-  // Mechanical stops: a spring past the limit (explicit) and a damper (implicit, below).
+  // Mechanical stops past the limit: a spring and a damper, both implicit in
+  // the velocity step (the spring at q + h v), so that a stiff stop is stable.
   Eigen::Vector3d stop_damping = Eigen::Vector3d::Zero();
   bool at_stop = false;
   for (int i = 0; i < kNumActiveJoints; ++i) {
@@ -175,7 +176,7 @@ void SimBackend::integrate_step(double h) noexcept {
     const double penetration = past_max > 0.0 ? past_max : (past_min < 0.0 ? past_min : 0.0);
     if (penetration != 0.0) {
       tau_other(i) -= config_.joint_stop_stiffness_nm_rad * penetration;
-      stop_damping(i) = config_.joint_stop_damping_nm_s_rad;
+      stop_damping(i) = config_.joint_stop_damping_nm_s_rad + config_.joint_stop_stiffness_nm_rad * h;
       at_stop = true;
     }
   }

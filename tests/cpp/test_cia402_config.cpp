@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -107,6 +108,30 @@ TEST(Cia402Config, TheApolloFileIsTheBuiltInDefaultAndFitsTheModel) {
   const Cia402BusLoad load = file.bus_load();
   EXPECT_NEAR(load.worst_bits_per_period, 629.75, 1e-9);
   EXPECT_LE(load.worst_case(), 0.70);
+}
+
+TEST(Cia402Config, TheFileIsReadBoundedAndOnlyIfItIsARegularFile) {
+  const auto refused = [](const std::string& path, const std::string& reason) {
+    try {
+      load_cia402_config(path);
+      ADD_FAILURE() << path << " was accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(reason), std::string::npos) << e.what();
+    }
+  };
+  refused("/dev/zero", "not a regular file");  // was read without bound: std::bad_alloc
+  refused("/tmp", "is a directory");
+  refused(std::string("/etc/passwd\0.ini", 15), "NUL byte");
+  refused(std::string("\0", 1), "NUL byte");  // the message was empty (cut at the NUL)
+  refused("", "path is empty");
+  refused("/nonexistent-dir/apollo.ini", "/nonexistent-dir/apollo.ini");
+  const std::string big = ::testing::TempDir() + "freewrist_big.ini";
+  {
+    std::ofstream out(big);
+    out << std::string((1u << 20) + 1, '#');
+  }
+  refused(big, "too large");
+  std::remove(big.c_str());
 }
 
 TEST(Cia402Config, CountsAndAnglesShareOneConvention) {

@@ -1,7 +1,8 @@
 // Sessions of the real-time runner on freewrist-rt's plants (apps/freewrist_rt/plant.hpp):
 // the plant factory and its errors, a demo session on the simulated arm whose
 // log is what replay reads and whose report carries the estimator's fallback,
-// and the CiA 402 stack on its simulated rig. No test asserts a timing.
+// a tip move cut by the session's end (exit 7), and the CiA 402 stack on its
+// simulated rig. No test asserts a timing.
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -143,6 +144,26 @@ TEST(RtSession, ADemoSessionOnTheSimulatorLogsWhatReplayReadsAndReportsTheFallba
   EXPECT_GT(free_rows, 0);
   EXPECT_GT(fallback_rows, 10);
   std::remove(options.log_path.c_str());
+}
+
+TEST(RtSession, ATipMoveCutByTheSessionsEndIsExit7) {
+  std::unique_ptr<RtPlant> plant = make_plant("sim", SimBackendConfig{}, nullptr);
+  Supervisor supervisor(plant->backend(), ApolloModel{}, tolerant());
+  BroydenEstimator estimator(paper_initial_J());
+  supervisor.attach_estimator(&estimator);
+  // hold: the move starts at 50 % of 0.2 s; 20 mm cannot be done in 0.1 s.
+  const SessionScript script = SessionScript::by_name("hold", 0.2, Eigen::Vector3d(0.0, 0.02, 0.0));
+  const RtReport report = run_session(*plant, supervisor, script, quiet(0.2));
+  ASSERT_TRUE(report.tip_move_requested);
+  if (report.tip_move_status == CommandStatus::kAccepted) {
+    EXPECT_EQ(report.tip_move_outcome, MoveOutcome::kActive) << report.summary();
+    EXPECT_TRUE(report.tip_move_cut_by_end());
+    EXPECT_EQ(report.exit_code, kRtExitMoveCut);
+    EXPECT_NE(report.summary().find("CUT by the session's end"), std::string::npos);
+  } else {
+    EXPECT_NE(report.summary().find("tip move: refused"), std::string::npos);
+  }
+  EXPECT_STREQ(rt_exit_meaning(kRtExitMoveCut), "the session ended while the tip move was still under way");
 }
 
 TEST(RtSession, TheCia402StackOnItsSimulatedRigRunsASession) {

@@ -1,12 +1,59 @@
 // The hardware lifecycle on the simulated backend, and its physics.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "freewrist/sim/sim_backend.hpp"
 
 namespace freewrist {
 namespace {
+
+TEST(SimBackendEdges, AReadFarAheadOrAtAnAbsurdTimeFailsAtOnce) {
+  SimBackend backend{SimBackendConfig{}};
+  backend.configure();
+  backend.activate();
+  JointState state;
+  ASSERT_EQ(backend.read(0.0, state), HalStatus::kOk);
+  EXPECT_NE(backend.read(1e16, state), HalStatus::kOk);  // would integrate 1e19 steps
+  SimBackend far{SimBackendConfig{}};
+  far.configure();
+  far.activate();
+  EXPECT_NE(far.read(-1e308, state), HalStatus::kOk);
+  EXPECT_NE(far.read(2e9, state), HalStatus::kOk);
+  SimBackend ok{SimBackendConfig{}};
+  ok.configure();
+  ok.activate();
+  ASSERT_EQ(ok.read(0.0, state), HalStatus::kOk);
+  ASSERT_EQ(ok.read(SimBackendConfig{}.max_read_interval_s, state), HalStatus::kOk);
+  EXPECT_TRUE(state.q_active.allFinite());
+  SimBackendConfig bad;
+  bad.max_read_interval_s = 0.0;
+  EXPECT_THROW(SimBackend{bad}, ConfigError);
+}
+
+TEST(SimBackendEdges, TheMotorisedJointsStopAtTheirLimits) {
+  SimBackend backend{SimBackendConfig{}};
+  backend.configure();
+  backend.activate();
+  backend.set_brakes(false);
+  JointState state;
+  JointCommand command;
+  command.tau_active << 0.0, -3.0, 0.0;
+  double lowest = 1e9;
+  double last = 0.0;
+  for (int k = 0; k <= 500; ++k) {
+    ASSERT_EQ(backend.read(k * 1e-3, state), HalStatus::kOk);
+    ASSERT_EQ(backend.write(k * 1e-3, command), HalStatus::kOk);
+    lowest = std::min(lowest, backend.true_q_active()(1));
+    last = backend.true_q_active()(1);
+  }
+  EXPECT_NEAR(last, ApolloModel{}.joint_limits[1].position_min_rad, 2e-4);  // at rest on the stop
+  const double limit = ApolloModel{}.joint_limits[1].position_min_rad;
+  EXPECT_LT(lowest, limit + 0.05);  // it reached the stop (it went to -2.41 rad without one)
+  EXPECT_GT(lowest, limit - 3e-3);  // the impact's overshoot into a 1e5 N m/rad stop
+  EXPECT_GT(backend.joint_stop_hits(), 0u);
+}
 
 TEST(JointBackendLifecycle, ReadableWhenInactiveCommandableOnlyWhenActive) {
   SimBackend backend{SimBackendConfig{}};

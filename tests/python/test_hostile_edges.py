@@ -132,7 +132,8 @@ def test_the_plant_has_joint_stops():
         lowest = min(lowest, b.true_q_active[1])
     q_min = model.joint_position_min[1]
     assert lowest < q_min + 0.05            # it did reach the stop
-    assert lowest > q_min - 0.01            # and the stop held (3 N m / 1e4 N m/rad = 0.3 mrad)
+    assert lowest > q_min - 3e-3            # and the stop held (the impact's overshoot into 1e5 N m/rad)
+    assert abs(b.true_q_active[1] - q_min) < 2e-4  # at rest on the stop
     assert b.joint_stop_hits > 0
     assert np.isfinite(state.q_active).all() and np.isfinite(b.true_qd_active).all()
 

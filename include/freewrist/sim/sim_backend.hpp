@@ -40,10 +40,11 @@ struct SimBackendConfig {
   Eigen::Vector3d brake_holding_torque_nm = Eigen::Vector3d(30.0, 40.0, 30.0);
   /// The motorised joints' mechanical stops, at the plant model's
   /// joint_limits: a stiff spring and a damper that act only past the limit
-  /// (the damper solved implicitly with the friction). 3 N m against a stop
-  /// holds it 0.3 mrad past the limit.
-  double joint_stop_stiffness_nm_rad = 1e4;
-  double joint_stop_damping_nm_s_rad = 50.0;
+  /// (both implicit in the velocity step, with the friction). The arm falling
+  /// onto a stop under 3 N m goes about 1 mrad past it; a static 7 N m holds
+  /// it 0.07 mrad past.
+  double joint_stop_stiffness_nm_rad = 1e5;
+  double joint_stop_damping_nm_s_rad = 100.0;
   bool quantize_encoders = true;
   /// Gaussian encoder noise, in counts (0 = none), seeded for reproducibility.
   double encoder_noise_std_counts = 0.0;

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -198,6 +199,28 @@ TEST(RtSession, BadOptionsAndAnUnwritableLogAreReported) {
   const RtReport report = run_session(plant, supervisor, SessionScript::hold(), options);
   EXPECT_EQ(report.exit_code, 6);
   EXPECT_NE(report.error.find("/nonexistent-dir/log.csv"), std::string::npos);
+}
+
+TEST(RtSession, EveryWriteOfTheLogIsCheckedAndTheOptionsAreBounded) {
+  StallingPlant plant(-1, 0);
+  Supervisor supervisor(plant.backend(), ApolloModel{}, tolerant());
+  RtRunnerOptions options = quiet(0.05);
+  options.log_path = "/dev/full";  // opens, and every write fails: No space left on device
+  const RtReport full = run_session(plant, supervisor, SessionScript::hold(), options);
+  EXPECT_EQ(full.exit_code, kRtExitLogFailed);
+  EXPECT_NE((full.error + full.log_error).find("/dev/full"), std::string::npos);
+  for (const std::size_t ring : {std::size_t{0}, std::size_t{1}, kMaxLogRingCapacity * 2, std::size_t{1} << 40}) {
+    options = quiet(0.05);
+    options.log_ring_capacity = ring;
+    EXPECT_THROW(run_session(plant, supervisor, SessionScript::hold(), options), ConfigError) << ring;
+  }
+  options = quiet(kMaxSessionDurationS * 2);
+  EXPECT_THROW(run_session(plant, supervisor, SessionScript::hold(), options), ConfigError);
+  EXPECT_EQ(log_decimation_for(100.0, 1e-3), 10);
+  EXPECT_EQ(log_decimation_for(1000.0, 1e-3), 1);
+  EXPECT_EQ(log_decimation_for(0.01, 1e-3), 100000);
+  for (const double bad : {1e-300, 0.0, -1.0, 1e6, std::nan(""), HUGE_VAL})
+    EXPECT_THROW(log_decimation_for(bad, 1e-3, "--log-rate"), ConfigError) << bad;
 }
 
 TEST(RtSession, TheLoopAndTheLogWriterShareOnlyTheRingsAndTheReport) {
