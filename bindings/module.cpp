@@ -6,7 +6,8 @@ namespace py = pybind11;
 PYBIND11_MODULE(_core, m) {
   m.doc() = "freewrist C++ core: the code that runs on the robot, bound for tests, simulation and experiments.";
   m.attr("__version__") = FREEWRIST_VERSION;
-  static py::exception<freewrist::ConfigError> config_error(m, "ConfigError", PyExc_ValueError);
+  // Never freed: a static py::object would be released after the interpreter.
+  static auto* config_error = new py::exception<freewrist::ConfigError>(m, "ConfigError", PyExc_ValueError);
   // A message can quote a file's bytes (a name, a line) that are not UTF-8:
   // decode it with backslash escapes, so that the error stays a ConfigError
   // (pybind11's own translation would raise UnicodeDecodeError instead).
@@ -16,7 +17,7 @@ PYBIND11_MODULE(_core, m) {
     } catch (const freewrist::ConfigError& e) {
       const std::string text = e.what();
       PyObject* message = PyUnicode_DecodeUTF8(text.data(), static_cast<Py_ssize_t>(text.size()), "backslashreplace");
-      PyErr_SetObject(config_error.ptr(), message);
+      PyErr_SetObject(config_error->ptr(), message);
       Py_XDECREF(message);
     }
   });
