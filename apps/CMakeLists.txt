@@ -107,7 +107,7 @@ if(FREEWRIST_BUILD_TESTS)
   endforeach()
   freewrist_rt_test(freewrist_rt_require_rt_and_no_rt 2 ARGS --require-rt --no-rt MATCH "--require-rt|--no-rt")
   freewrist_rt_test(freewrist_rt_cia402_config_dev_zero 2 ARGS --duration 0.05 --cia402-config /dev/zero
-    MATCH "/dev/zero': not a regular file")
+    MATCH "/dev/zero: not a regular file")
   freewrist_rt_test(freewrist_rt_log_dev_full 6
     ARGS --duration 0.05 --script hold --gains "${_rt_dir}/tolerant_gains.toml" --log /dev/full MATCH "/dev/full")
   freewrist_rt_test(freewrist_rt_json_unwritable 2 ARGS --duration 0.05 --json /nonexistent-dir/x.json MATCH "--json")

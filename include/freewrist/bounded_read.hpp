@@ -36,22 +36,25 @@ inline std::string printable_path(const std::string& path) {
   return out;
 }
 
-/// The whole text of the file at path; ConfigError "<what> '<path>': <why>"
-/// when it is not a readable regular file of at most max_bytes.
+/// The whole text of the file at path; ConfigError "<path>: <why>" (naming
+/// `what` it was to be) when it is not a readable regular file of at most max_bytes.
 inline std::string read_config_file(const std::string& path, const char* what,
                                     std::size_t max_bytes = kMaxConfigFileBytes) {
-  const std::string name = std::string(what) + " '" + printable_path(path) + "'";
+  const std::string name = printable_path(path);
   if (path.empty()) throw ConfigError(std::string(what) + ": the path is empty");
-  if (path.find('\0') != std::string::npos) throw ConfigError(name + ": the path contains a NUL byte");
+  if (path.find('\0') != std::string::npos)
+    throw ConfigError(name + ": the path contains a NUL byte (" + what + ")");
   struct stat info {};
-  if (::stat(path.c_str(), &info) != 0) throw ConfigError(name + ": cannot open: " + std::strerror(errno));
-  if (S_ISDIR(info.st_mode)) throw ConfigError(name + ": is a directory, not a file");
-  if (!S_ISREG(info.st_mode)) throw ConfigError(name + ": not a regular file (a device, FIFO or socket)");
-  if (static_cast<unsigned long long>(info.st_size) > max_bytes)
-    throw ConfigError(name + ": too large (" + std::to_string(info.st_size) + " bytes, at most " +
-                      std::to_string(max_bytes) + ")");
+  if (::stat(path.c_str(), &info) != 0)
+    throw ConfigError(name + ": cannot open the " + what + ": " + std::strerror(errno));
+  if (S_ISDIR(info.st_mode)) throw ConfigError(name + ": is a directory, not a " + what);
+  if (!S_ISREG(info.st_mode))
+    throw ConfigError(name + ": not a regular file (a device, FIFO or socket), not a " + what);
+  const std::string too_large = name + ": too large for a " + what + " (at most " + std::to_string(max_bytes) +
+                                " bytes)";
+  if (static_cast<unsigned long long>(info.st_size) > max_bytes) throw ConfigError(too_large);
   std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throw ConfigError(name + ": cannot open: " + std::strerror(errno));
+  if (!f) throw ConfigError(name + ": cannot open the " + what + ": " + std::strerror(errno));
   std::string text;
   char buffer[65536];
   std::size_t n = 0;
@@ -60,13 +63,13 @@ inline std::string read_config_file(const std::string& path, const char* what,
     text.append(buffer, n);
     if (text.size() > max_bytes) {
       std::fclose(f);
-      throw ConfigError(name + ": too large (more than " + std::to_string(max_bytes) + " bytes)");
+      throw ConfigError(too_large);
     }
   }
   const bool failed = std::ferror(f) != 0;
   const int error_number = errno;
   std::fclose(f);
-  if (failed) throw ConfigError(name + ": read failed: " + std::strerror(error_number));
+  if (failed) throw ConfigError(name + ": reading the " + what + " failed: " + std::strerror(error_number));
   return text;
 }
 
