@@ -56,11 +56,12 @@ if(FREEWRIST_BUILD_TESTS)
     set_tests_properties(${name} PROPERTIES TIMEOUT 60)
   endfunction()
   freewrist_rt_test(freewrist_rt_help 0 ARGS --help MATCH "Usage: freewrist-rt" "--duration" "--json" "exit status: 0 ran")
-  freewrist_rt_test(freewrist_rt_sim_demo 0
+  # 0, or 7 when the tip move (at 1.4 s, timeout 10 s) is still under way at 2 s: either is said.
+  freewrist_rt_test(freewrist_rt_sim_demo "0|7"
     ARGS --duration 2 --scenario vagina --gains "${_rt_dir}/tolerant_gains.toml" --tip-move 0,1,0
          --log "${_rt_dir}/sim_demo.csv"
     MATCH "mode FREE" "script: FREE: the hand moves the probe 10 mm sideways and back \\(accepted\\)" "mode LOCKED" "script: open-loop tip move"
-          "${_summary}" "end: mode [A-Z]+, fault none")
+          "${_summary}" "end: mode [A-Z]+, fault none" "tip move: started at 1.400 s, [eC][nU][dT]")
   freewrist_rt_test(freewrist_rt_cia402_sim 0
     ARGS --backend cia402-sim --duration 1.5 --scenario foam_phantom --gains "${_rt_dir}/tolerant_gains.toml"
          --log "${_rt_dir}/cia402_sim.csv" --log-rate 1000

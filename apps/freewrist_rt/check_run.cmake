@@ -1,5 +1,5 @@
 # ctest helper: run freewrist-rt with ARGS ('|'-separated), check its exit
-# status (EXPECT_EXIT, or REQUIRE_RT: 0 when real time was granted, 4 when
+# status (EXPECT_EXIT, '|'-separated, or REQUIRE_RT: 0 when real time was granted, 4 when
 # refused) and that its output matches every regex of MATCH ('|'-separated).
 string(REPLACE "|" ";" args "${ARGS}")
 execute_process(COMMAND "${EXE}" ${args} WORKING_DIRECTORY "${WORK_DIR}"
@@ -14,7 +14,10 @@ if(EXPECT_EXIT STREQUAL "REQUIRE_RT")
     list(APPEND MATCH "real time was required \\(--require-rt\\) and not granted")
   endif()
 endif()
-if(NOT rc STREQUAL "${EXPECT_EXIT}")
+# EXPECT_EXIT may list several ('0|7': a tip move that may still be under way at the end).
+string(REPLACE "|" ";" expected "${EXPECT_EXIT}")
+list(FIND expected "${rc}" found)
+if(found EQUAL -1)
   message(FATAL_ERROR "expected exit status ${EXPECT_EXIT}, got ${rc}")
 endif()
 string(REPLACE "|" ";" patterns "${MATCH}")
