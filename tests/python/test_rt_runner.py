@@ -25,7 +25,9 @@ def test_a_session_logs_what_replay_reads(tmp_path):
     estimator = fw.BroydenEstimator(np.diag([-0.25, 1.0, -0.25]))
     report = fw.run_rt_session("sim", s.environment, tolerant_gains(), estimator, s.workspace(), script="demo",
                                duration=1.5, tip_move=[0.0, 0.001, 0.0], log=str(log), log_rate=100.0)
-    assert report.error == "" and report.exit_code == 0, report.summary()
+    # 0, or 7 when the tip move (at 70 %) is still under way at the end: the report says which.
+    assert report.error == "" and report.exit_code in (0, 7), report.summary()
+    assert (report.exit_code == 7) == report.tip_move_cut_by_end, report.summary()
     assert report.fault == fw.FaultCause.NONE
     assert report.ticks + report.skipped_deadlines == 1500
     assert report.log_dropped == 0 and report.log_records > 50
