@@ -109,6 +109,11 @@ if(FREEWRIST_BUILD_TESTS)
   freewrist_rt_test(freewrist_rt_require_rt_and_no_rt 2 ARGS --require-rt --no-rt MATCH "--require-rt|--no-rt")
   freewrist_rt_test(freewrist_rt_cia402_config_dev_zero 2 ARGS --duration 0.05 --cia402-config /dev/zero
     MATCH "/dev/zero: not a regular file")
+  # The gains file is read bounded like the CiA 402 one: a directory is not "all defaults".
+  freewrist_rt_test(freewrist_rt_gains_directory 2 ARGS --duration 0.05 --gains "${PROJECT_SOURCE_DIR}/config"
+    MATCH "config: \\(file\\): is a directory, not a gains file")
+  freewrist_rt_test(freewrist_rt_gains_dev_zero 2 ARGS --duration 0.05 --gains /dev/zero
+    MATCH "/dev/zero: \\(file\\): not a regular file")
   freewrist_rt_test(freewrist_rt_log_dev_full 6
     ARGS --duration 0.05 --script hold --gains "${_rt_dir}/tolerant_gains.toml" --log /dev/full MATCH "/dev/full")
   freewrist_rt_test(freewrist_rt_json_unwritable 2 ARGS --duration 0.05 --json /nonexistent-dir/x.json MATCH "--json")

@@ -45,8 +45,17 @@ class ScenarioError(ConfigFileError):
     """A scenario file is invalid. ``file``, ``field`` and ``reason`` say why."""
 )";
 
+// A file's name, a field or a reason can quote bytes that are not UTF-8 (a
+// file's own, a path's): decoded with backslash escapes, the error stays a
+// ConfigFileError (a strict decode would raise UnicodeDecodeError instead).
+py::object lenient_str(const std::string& s) {
+  return py::reinterpret_steal<py::object>(
+      PyUnicode_DecodeUTF8(s.data(), static_cast<Py_ssize_t>(s.size()), "backslashreplace"));
+}
+
 void raise_file_error(py::handle cls, const ConfigFileError& e) {
-  const py::object error = py::reinterpret_borrow<py::object>(cls)(e.file(), e.field(), e.reason());
+  const py::object error =
+      py::reinterpret_borrow<py::object>(cls)(lenient_str(e.file()), lenient_str(e.field()), lenient_str(e.reason()));
   PyErr_SetObject(cls.ptr(), error.ptr());
 }
 

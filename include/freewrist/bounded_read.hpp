@@ -36,26 +36,33 @@ inline std::string printable_path(const std::string& path) {
   return out;
 }
 
-/// The whole text of the file at path; ConfigError "<path>: <why>" (naming
-/// `what` it was to be) when it is not a readable regular file of at most max_bytes.
-inline std::string read_config_file(const std::string& path, const char* what,
-                                    std::size_t max_bytes = kMaxConfigFileBytes) {
-  const std::string name = printable_path(path);
-  if (path.empty()) throw ConfigError(std::string(what) + ": the path is empty");
-  if (path.find('\0') != std::string::npos)
-    throw ConfigError(name + ": the path contains a NUL byte (" + what + ")");
+/// Reads the file at path whole into text, within the bounds. Returns why it
+/// could not (e.g. "is a directory, not a gains file"; `what` names what the
+/// file was to be), or an empty string when text holds the file. error_number
+/// is the errno of a failed open (ENOENT: no such file), else 0.
+inline std::string read_bounded_file(const std::string& path, const char* what, std::string& text,
+                                     std::size_t max_bytes = kMaxConfigFileBytes, int* error_number = nullptr) {
+  text.clear();
+  if (error_number) *error_number = 0;
+  if (path.empty()) return "the path is empty";
+  if (path.find('\0') != std::string::npos) return std::string("the path contains a NUL byte (") + what + ")";
   struct stat info {};
-  if (::stat(path.c_str(), &info) != 0)
-    throw ConfigError(name + ": cannot open the " + what + ": " + std::strerror(errno));
-  if (S_ISDIR(info.st_mode)) throw ConfigError(name + ": is a directory, not a " + what);
-  if (!S_ISREG(info.st_mode))
-    throw ConfigError(name + ": not a regular file (a device, FIFO or socket), not a " + what);
-  const std::string too_large = name + ": too large for a " + what + " (at most " + std::to_string(max_bytes) +
-                                " bytes)";
-  if (static_cast<unsigned long long>(info.st_size) > max_bytes) throw ConfigError(too_large);
+  if (::stat(path.c_str(), &info) != 0) {
+    const int e = errno;
+    if (error_number) *error_number = e;
+    return std::string("cannot open the ") + what + ": " + std::strerror(e);
+  }
+  if (S_ISDIR(info.st_mode)) return std::string("is a directory, not a ") + what;
+  if (!S_ISREG(info.st_mode)) return std::string("not a regular file (a device, FIFO or socket), not a ") + what;
+  const std::string too_large =
+      std::string("too large for a ") + what + " (at most " + std::to_string(max_bytes) + " bytes)";
+  if (static_cast<unsigned long long>(info.st_size) > max_bytes) return too_large;
   std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throw ConfigError(name + ": cannot open the " + what + ": " + std::strerror(errno));
-  std::string text;
+  if (!f) {
+    const int e = errno;
+    if (error_number) *error_number = e;
+    return std::string("cannot open the ") + what + ": " + std::strerror(e);
+  }
   char buffer[65536];
   std::size_t n = 0;
   // Bounded even if the file grows while it is read.
@@ -63,13 +70,27 @@ inline std::string read_config_file(const std::string& path, const char* what,
     text.append(buffer, n);
     if (text.size() > max_bytes) {
       std::fclose(f);
-      throw ConfigError(too_large);
+      text.clear();
+      return too_large;
     }
   }
   const bool failed = std::ferror(f) != 0;
-  const int error_number = errno;
+  const int e = errno;
   std::fclose(f);
-  if (failed) throw ConfigError(name + ": reading the " + what + " failed: " + std::strerror(error_number));
+  if (failed) {
+    text.clear();
+    return std::string("reading the ") + what + " failed: " + std::strerror(e);
+  }
+  return {};
+}
+
+/// The whole text of the file at path; ConfigError "<path>: <why>" (naming
+/// `what` it was to be) when it is not a readable regular file of at most max_bytes.
+inline std::string read_config_file(const std::string& path, const char* what,
+                                    std::size_t max_bytes = kMaxConfigFileBytes) {
+  std::string text;
+  const std::string failure = read_bounded_file(path, what, text, max_bytes);
+  if (!failure.empty()) throw ConfigError((path.empty() ? std::string(what) : printable_path(path)) + ": " + failure);
   return text;
 }
 

@@ -158,7 +158,8 @@ ControllerConfig parse_controller_config(const std::string& toml_text, const std
 }
 
 ControllerConfig load_controller_config(const std::string& path, bool require_every_field) {
-  return parse_controller_config(toml_schema::read_text_file(path, &throw_file_error), path, require_every_field);
+  return parse_controller_config(toml_schema::read_text_file(path, &throw_file_error, "gains file"), path,
+                                 require_every_field);
 }
 
 std::string controller_config_to_toml(const ControllerConfig& c) {

@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "freewrist/bounded_read.hpp"
+
 namespace freewrist {
 namespace toml_schema {
 namespace {
@@ -19,6 +21,137 @@ bool is_float(const Node& n) {
   return n && n->is_value() && std::dynamic_pointer_cast<cpptoml::value<double>>(n) != nullptr;
 }
 bool is_number(const Node& n) { return is_int(n) || is_float(n); }
+
+std::string line_and_column(const std::string& text, std::size_t at) {
+  std::size_t line = 1, column = 1;
+  for (std::size_t k = 0; k < at && k < text.size(); ++k) {
+    if (text[k] == '\n') {
+      ++line;
+      column = 1;
+    } else {
+      ++column;
+    }
+  }
+  return "line " + std::to_string(line) + ", column " + std::to_string(column);
+}
+
+/// Empty, or where the text stops being UTF-8 (TOML documents are UTF-8).
+std::string utf8_failure(const std::string& text) {
+  const std::size_t n = text.size();
+  std::size_t i = 0;
+  while (i < n) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    std::size_t length = 0;
+    std::uint32_t code = 0;
+    if ((c & 0xE0) == 0xC0) {
+      length = 2;
+      code = c & 0x1F;
+    } else if ((c & 0xF0) == 0xE0) {
+      length = 3;
+      code = c & 0x0F;
+    } else if ((c & 0xF8) == 0xF0) {
+      length = 4;
+      code = c & 0x07;
+    }
+    bool valid = length != 0 && i + length <= n;
+    for (std::size_t k = 1; valid && k < length; ++k) {
+      const auto continuation = static_cast<unsigned char>(text[i + k]);
+      valid = (continuation & 0xC0) == 0x80;
+      code = (code << 6) | (continuation & 0x3F);
+    }
+    // Overlong forms, surrogates and code points beyond U+10FFFF are not UTF-8 either.
+    valid = valid && !(length == 2 && code < 0x80) && !(length == 3 && code < 0x800) &&
+            !(length == 4 && code < 0x10000) && code <= 0x10FFFF && !(code >= 0xD800 && code <= 0xDFFF);
+    if (!valid) {
+      char byte[8];
+      std::snprintf(byte, sizeof byte, "0x%02x", c);
+      return std::string("not UTF-8 (a TOML file is): byte ") + byte + " at " + line_and_column(text, i);
+    }
+    i += length;
+  }
+  return {};
+}
+
+/// Empty, or where the text nests arrays and inline tables more than
+/// kMaxTomlNesting deep or has a dotted key of more than kMaxTomlKeyParts
+/// parts. cpptoml parses (and frees) nesting by recursion: a deep document
+/// would overflow the stack. A scan that knows TOML's strings and comments,
+/// run before cpptoml; what it lets through is still cpptoml's to judge.
+std::string nesting_failure(const std::string& text) {
+  const std::size_t n = text.size();
+  std::vector<char> open;  // '[' an array, '{' an inline table
+  bool in_key = true;      // at a line's key or table name, or a key inside an inline table
+  int key_parts = 1;
+  std::size_t i = 0;
+  while (i < n) {
+    const char c = text[i];
+    if (c == '#') {  // a comment, to the end of the line
+      while (i < n && text[i] != '\n') ++i;
+      continue;
+    }
+    if (c == '"' || c == '\'') {  // a string (or a quoted key): skipped whole
+      const bool basic = c == '"';
+      if (i + 2 < n && text[i + 1] == c && text[i + 2] == c) {
+        std::size_t j = i + 3;
+        while (j < n && !(text[j] == c && j + 2 < n && text[j + 1] == c && text[j + 2] == c))
+          j += basic && text[j] == '\\' ? 2 : 1;
+        j += 3;
+        for (int extra = 0; extra < 2 && j < n && text[j] == c; ++extra) ++j;  // """a"""" ends with a quote
+        i = j;
+      } else {
+        std::size_t j = i + 1;
+        while (j < n && text[j] != c && text[j] != '\n') j += basic && text[j] == '\\' ? 2 : 1;
+        i = j + 1;
+      }
+      continue;
+    }
+    if (c == '\n') {
+      if (open.empty()) {
+        in_key = true;
+        key_parts = 1;
+      }
+      ++i;
+      continue;
+    }
+    if (in_key) {
+      if (c == '.' && ++key_parts > kMaxTomlKeyParts)
+        return "a dotted key or table name of more than " + std::to_string(kMaxTomlKeyParts) + " parts at " +
+               line_and_column(text, i);
+      if (c == '=') {
+        in_key = false;
+        key_parts = 1;
+      } else if (c == '}' && !open.empty()) {  // an empty inline table, or a trailing comma
+        open.pop_back();
+        in_key = false;
+      } else if (c == '[' && !open.empty()) {  // not TOML, but counted as nesting all the same
+        open.push_back('[');
+      }
+      ++i;
+      continue;
+    }
+    if (c == '[' || c == '{') {
+      open.push_back(c);
+      if (open.size() > static_cast<std::size_t>(kMaxTomlNesting))
+        return "arrays and inline tables nested more than " + std::to_string(kMaxTomlNesting) + " deep at " +
+               line_and_column(text, i);
+      if (c == '{') {
+        in_key = true;
+        key_parts = 1;
+      }
+    } else if ((c == ']' || c == '}') && !open.empty()) {
+      open.pop_back();
+    } else if (c == ',' && !open.empty() && open.back() == '{') {
+      in_key = true;
+      key_parts = 1;
+    }
+    ++i;
+  }
+  return {};
+}
 
 std::string python_string(const std::string& s) {
   std::string out = "'";
@@ -106,6 +239,10 @@ void Reader::fail(const std::string& field, const std::string& reason) const {
 }
 
 Table Reader::parse(const std::string& text) const {
+  const std::string not_utf8 = utf8_failure(text);
+  if (!not_utf8.empty()) fail("(syntax)", not_utf8);
+  const std::string too_deep = nesting_failure(text);
+  if (!too_deep.empty()) fail("(syntax)", too_deep);
   std::istringstream stream(text);
   try {
     cpptoml::parser parser(stream);
@@ -265,17 +402,13 @@ Eigen::Matrix3d Reader::matrix3(const Node& node, const std::string& path, const
   fail(path, shape_message + " (got " + repr(node) + ")");
 }
 
-std::string read_text_file(const std::string& path, Thrower thrower) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    const int error = errno;
-    if (error == ENOENT) thrower(path, "(file)", "not found");
-    thrower(path, "(file)", std::string("cannot be read: ") + std::strerror(error));
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) thrower(path, "(file)", "cannot be read");
-  return text.str();
+std::string read_text_file(const std::string& path, Thrower thrower, const char* what) {
+  std::string text;
+  int error_number = 0;
+  const std::string failure = read_bounded_file(path, what, text, kMaxConfigFileBytes, &error_number);
+  if (error_number == ENOENT) thrower(printable_path(path), "(file)", "not found");
+  if (!failure.empty()) thrower(printable_path(path), "(file)", failure);
+  return text;
 }
 
 }  // namespace toml_schema

@@ -38,6 +38,13 @@ namespace toml_schema {
 using Node = std::shared_ptr<cpptoml::base>;
 using Table = std::shared_ptr<cpptoml::table>;
 
+/// How deep arrays and inline tables may nest, and how many parts a dotted key
+/// or table name may have: Reader::parse refuses more (field "(syntax)"), as it
+/// refuses a text that is not UTF-8, before cpptoml (which recurses) sees it.
+/// The shipped files nest 2 deep.
+inline constexpr int kMaxTomlNesting = 64;
+inline constexpr int kMaxTomlKeyParts = 64;
+
 /// Throws the error type of the document (file, field, reason).
 using Thrower = void (*)(const std::string& file, const std::string& field, const std::string& reason);
 
@@ -148,8 +155,10 @@ class Reader {
   Thrower thrower_;
 };
 
-/// The whole file as a string; (file, "(file)", "not found" / "cannot be read: ...").
-std::string read_text_file(const std::string& path, Thrower thrower);
+/// The whole file as a string, read bounded (freewrist/bounded_read.hpp: a
+/// regular file of at most 1 MiB, a path without NUL bytes); else (file,
+/// "(file)", "not found" / "is a directory, not a <what>" / ...).
+std::string read_text_file(const std::string& path, Thrower thrower, const char* what);
 
 }  // namespace toml_schema
 }  // namespace freewrist

@@ -326,7 +326,7 @@ LoadedScenario load_scenario_text(const std::string& toml_text, const std::strin
 }
 
 LoadedScenario load_scenario_file(const std::string& path, const ApolloModel& robot) {
-  return load_scenario_text(toml_schema::read_text_file(path, &throw_scenario_error), path, robot);
+  return load_scenario_text(toml_schema::read_text_file(path, &throw_scenario_error, "scenario file"), path, robot);
 }
 
 namespace {

@@ -1,10 +1,18 @@
 // The gains file: the shipped config/controller.toml holds every field with
 // its default, any configuration round-trips through TOML, and bad files are
-// rejected naming the file, the field and the reason.
+// rejected naming the file, the field and the reason; what is not a gains file
+// at all (a directory, a device, a FIFO, deep nesting, bytes that are not
+// UTF-8, a path with a NUL) is refused before it is parsed.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
 #include <string>
 
+#include "freewrist/bounded_read.hpp"
 #include "freewrist/config/controller_config_file.hpp"
 
 #ifndef FREEWRIST_SOURCE_DIR
@@ -98,6 +106,82 @@ TEST(ControllerConfigFile, BadFilesNameTheFileTheFieldAndTheReason) {
     EXPECT_EQ(e.field(), "(file)");
     EXPECT_EQ(e.reason(), "not found");
   }
+}
+
+std::string temp_path(const std::string& name) {
+  return (::testing::TempDir().empty() ? std::string("/tmp/") : ::testing::TempDir()) + std::to_string(::getpid()) +
+         "_" + name;
+}
+
+std::string write_file(const std::string& name, const std::string& text) {
+  const std::string path = temp_path(name);
+  std::ofstream(path, std::ios::binary) << text;
+  return path;
+}
+
+/// The reason load_controller_config gives for path ("" when it loads), with field "(file)" or "(syntax)".
+std::string refusal(const std::string& path, const std::string& field) {
+  try {
+    load_controller_config(path);
+  } catch (const ConfigFileError& e) {
+    EXPECT_EQ(e.field(), field) << e.what();
+    return e.reason();
+  }
+  return "";
+}
+
+TEST(ControllerConfigFile, WhatIsNotAGainsFileIsRefusedBeforeItIsParsed) {
+  EXPECT_NE(refusal(FREEWRIST_SOURCE_DIR "/config", "(file)").find("is a directory, not a gains file"),
+            std::string::npos);
+  EXPECT_NE(refusal("/dev/zero", "(file)").find("not a regular file"), std::string::npos);
+  EXPECT_NE(refusal("/dev/null", "(file)").find("not a regular file"), std::string::npos);
+  const std::string fifo = temp_path("gains.fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_NE(refusal(fifo, "(file)").find("not a regular file"), std::string::npos);  // never opened: no hang
+  std::remove(fifo.c_str());
+  // From Python a path can hold a NUL: the file before it is not read instead.
+  EXPECT_NE(refusal(kShipped + std::string("\0.toml", 6), "(file)").find("NUL"), std::string::npos);
+  const std::string huge = write_file("huge.toml", "# " + std::string(kMaxConfigFileBytes, 'x') + "\n");
+  EXPECT_NE(refusal(huge, "(file)").find("too large"), std::string::npos);
+  std::remove(huge.c_str());
+}
+
+TEST(ControllerConfigFile, DeepNestingAndBytesThatAreNotUtf8AreSyntaxErrorsNotCrashes) {
+  std::string deep_tables = "a = ";
+  for (int i = 0; i < 40000; ++i) deep_tables += "{b = ";
+  deep_tables += "1" + std::string(40000, '}');
+  const std::string deep_arrays = "a = " + std::string(120000, '[') + std::string(120000, ']');
+  std::string long_key = "a";
+  for (int i = 0; i < 520000; ++i) long_key += ".a";
+  const struct {
+    std::string text, reason;
+  } cases[] = {
+      {deep_tables, "nested more than 64 deep at line 1, column 325"},  // the 65th '{' (5 bytes each, after "a = ")
+      {deep_arrays, "nested more than 64 deep at line 1, column 69"},
+      {long_key + " = 1\n", "more than 64 parts at line 1, column 128"},  // the 64th '.'
+      {"[" + long_key + "]\n", "more than 64 parts at line 1, column 129"},
+      {"period_s = 0.001\n# caf\xc3\xa9 \xff\n", "not UTF-8 (a TOML file is): byte 0xff at line 2, column 9"},
+      {"name = \"\xc0\xaf\"\n", "byte 0xc0 at line 1, column 9"},      // an overlong '/'
+      {"name = \"\xed\xa0\x80\"\n", "byte 0xed at line 1, column 9"},  // a surrogate
+      {"name = \"\xe2\x82\"\n", "byte 0xe2 at line 1, column 9"},      // cut short
+  };
+  for (const auto& c : cases) {
+    const std::string path = write_file("hostile.toml", c.text);
+    const std::string reason = refusal(path, "(syntax)");
+    EXPECT_NE(reason.find(c.reason), std::string::npos) << "expected '" << c.reason << "', got '" << reason << "'";
+    std::remove(path.c_str());
+  }
+  // Brackets and dots in strings and comments are not nesting: these reach the
+  // schema (which refuses the unknown key), not the nesting guard.
+  const std::string quoted = "x = \"" + std::string(200, '[') + "\"\ny = '''" + std::string(200, '{') +
+                             "'''\n# " + std::string(200, '[') + "\nz = \"\\\"" + std::string(200, '[') + "\"\n";
+  const std::string path = write_file("quoted.toml", quoted);
+  EXPECT_NE(refusal(path, "x").find("unknown key"), std::string::npos);
+  std::remove(path.c_str());
+  // 64 levels are within the guard (cpptoml then parses them; the schema refuses the key).
+  const std::string at_limit = write_file("limit.toml", "x = " + std::string(64, '[') + std::string(64, ']') + "\n");
+  EXPECT_NE(refusal(at_limit, "x").find("unknown key"), std::string::npos);
+  std::remove(at_limit.c_str());
 }
 
 }  // namespace

@@ -53,15 +53,12 @@ RT = Path(os.environ.get("FREEWRIST_RT", ROOT / "build" / "cmake" / "apps" / "fr
 GOOD = ("accepted", "refused")
 BAD = ("crash", "hang", "unclear", "accepted_invalid", "half_written")
 
-# Which loaders' special-file and deep-nesting cases run. The TOML loaders'
-# (scenario, gains) wait for the configuration area on toml++ (a nesting
-# limit, bounded reads, one ConfigError): until then they read a directory as
-# "all defaults", /dev/zero without bound and overflow the stack on deep nesting.
-SPECIAL_FILE_LOADERS = ("cia402",)
-DEEP_NESTING_LOADERS: tuple[str, ...] = ()
-# ... and raise UnicodeDecodeError for a non-UTF-8 byte (in the message's
-# file, field or reason): until then their mutations stay valid UTF-8.
-NON_UTF8_LOADERS = ("cia402",)
+# Every loader gets the special paths, deep nesting and non-UTF-8 bytes (the
+# TOML loaders check nesting and UTF-8 before cpptoml parses, and read bounded
+# like the CiA 402 one).
+SPECIAL_FILE_LOADERS = ("scenario", "gains", "cia402")
+DEEP_NESTING_LOADERS = ("scenario", "gains", "cia402")
+NON_UTF8_LOADERS = ("scenario", "gains", "cia402")
 
 HOSTILE_NUMBERS = ["nan", "inf", "-inf", "1e308", "-1e308", "1e400", "1e-320", "-0.0", "0", "-1",
                    "99999999999999999999999", "0x10", "1_000", "+", "", "1e", "true", "\"3\"", "[]", "{}"]
@@ -169,7 +166,8 @@ def names_the_file(message: str, path: str) -> bool:
 
 def run_loader_case(fw, rng: np.random.Generator, tmp: Path) -> tuple[str, str]:
     files = shipped_files()
-    if rng.random() < 0.08:
+    special = rng.random() < 0.08
+    if special:
         loader = str(rng.choice(SPECIAL_FILE_LOADERS))
         name, path = list(special_paths(tmp).items())[int(rng.integers(len(special_paths(tmp))))]
         detail = f"{loader} {name}"
@@ -181,12 +179,25 @@ def run_loader_case(fw, rng: np.random.Generator, tmp: Path) -> tuple[str, str]:
             data = data.decode("utf-8", "ignore").encode("utf-8")
         if kind == "nested" and loader in DEEP_NESTING_LOADERS and rng.random() < 0.3:
             depth = int(rng.integers(1000, 120000))
-            data = b"a = " + b"{b = " * depth + b"1" + b"}" * depth if loader != "cia402" else b"[" * depth
+            form = str(rng.choice(["inline_tables", "arrays", "dotted_key", "dotted_table"]))
+            kind = f"deep {form} {depth}"
+            if loader == "cia402":
+                data = b"[" * depth
+            elif form == "inline_tables":
+                data = b"a = " + b"{b = " * depth + b"1" + b"}" * depth
+            elif form == "arrays":
+                data = b"a = " + b"[" * depth + b"]" * depth
+            elif form == "dotted_key":
+                data = b"a" + b".a" * (depth * 4) + b" = 1\n"
+            else:
+                data = b"[a" + b".a" * (depth * 4) + b"]\n"
         path = str(tmp / f"case{source.suffix}")
         Path(path).write_bytes(data)
         detail = f"{loader} {source.name} {kind}"
     try:
         result = call_loader(fw, loader, path)
+        if special:  # none of them is a configuration file
+            return "accepted_invalid", f"{detail}: accepted"
     except fw.ConfigError as error:
         message = str(error)
         return ("refused" if message and names_the_file(message, path) else "unclear"), f"{detail}: {message[:200]}"

@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,8 @@ import freewrist as fw
 import freewrist.scenarios as scenarios
 
 PY = sys.executable
+ROOT = Path(__file__).resolve().parents[2]
+RT = Path(os.environ.get("FREEWRIST_RT", ROOT / "build" / "cmake" / "apps" / "freewrist-rt"))
 
 
 def run_python(code: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
@@ -301,6 +304,77 @@ def test_non_utf8_bytes_in_a_cia402_file_are_a_config_error(tmp_path):
     with pytest.raises(fw.ConfigError) as error:
         fw.load_cia402_config(str(bad))
     assert "bad.ini" in str(error.value)
+
+
+TOML_LOADERS = {
+    "gains": lambda path: fw.load_controller_config(path),
+    "scenario": lambda path: fw.load_scenario_file(path, fw.ApolloModel()),
+}
+
+
+@pytest.mark.parametrize("loader", sorted(TOML_LOADERS))
+def test_toml_loaders_refuse_nul_paths_directories_and_devices(tmp_path, loader):
+    load = TOML_LOADERS[loader]
+    shipped = str(scenarios.data_dir() / "vagina.toml") if loader == "scenario" else str(ROOT / "config" / "controller.toml")
+    with pytest.raises(fw.ConfigFileError, match="NUL"):  # was: the file before the NUL, parsed
+        load("/etc/passwd\x00.toml")
+    with pytest.raises(fw.ConfigFileError, match="NUL"):
+        load(shipped + "\x00.toml")
+    with pytest.raises(fw.ConfigFileError, match="is a directory"):  # was: "all defaults"
+        load(str(tmp_path))
+    for device in ("/dev/zero", "/dev/null"):  # was: read without bound / empty = defaults
+        with pytest.raises(fw.ConfigFileError, match="not a regular file") as error:
+            load(device)
+        assert error.value.file == device and error.value.field == "(file)"
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(fw.ConfigFileError, match="not a regular file"):  # never opened: no hang
+        load(str(fifo))
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"#" * (2 << 20))
+    with pytest.raises(fw.ConfigFileError, match="too large"):
+        load(str(big))
+
+
+@pytest.mark.parametrize("loader", sorted(TOML_LOADERS))
+@pytest.mark.parametrize("text, reason", [
+    ("a = " + "{b = " * 40000 + "1" + "}" * 40000, "nested more than 64 deep at line 1"),
+    ("a = " + "[" * 120000 + "]" * 120000, "nested more than 64 deep at line 1"),
+    ("a" + ".a" * 520000 + " = 1\n", "more than 64 parts at line 1"),
+    ("[a" + ".a" * 520000 + "]\n", "more than 64 parts at line 1"),
+])
+def test_deeply_nested_toml_is_a_syntax_error_not_a_stack_overflow(tmp_path, loader, text, reason):
+    path = tmp_path / "deep.toml"
+    path.write_text(text)
+    # In a subprocess: a regression is a SIGSEGV, which must fail this test, not kill the suite.
+    call = "fw.load_controller_config(p)" if loader == "gains" else "fw.load_scenario_file(p, fw.ApolloModel())"
+    out = run_python(f"import freewrist as fw\np = {str(path)!r}\ntry:\n    {call}\n"
+                     f"except fw.ConfigFileError as e:\n    print(e.field, '|', e.reason)\n")
+    assert out.returncode == 0, (out.returncode, out.stderr[-2000:])
+    assert out.stdout.startswith("(syntax) | ") and reason in out.stdout, out.stdout
+
+
+@pytest.mark.parametrize("loader", sorted(TOML_LOADERS))
+def test_non_utf8_bytes_in_a_toml_file_are_a_config_error_naming_file_and_line(tmp_path, loader):
+    shipped = (scenarios.data_dir() / "vagina.toml") if loader == "scenario" else ROOT / "config" / "controller.toml"
+    text = shipped.read_bytes()
+    bad = tmp_path / "b\xe9ad.toml"  # the name is not ASCII either
+    bad.write_bytes(text[:200] + b"\n# \xff\xfe\n" + text[200:])
+    line = text[:200].count(b"\n") + 2
+    with pytest.raises(fw.ConfigFileError) as error:  # was: UnicodeDecodeError
+        TOML_LOADERS[loader](str(bad))
+    assert error.value.field == "(syntax)"
+    assert f"byte 0xff at line {line}, column 3" in error.value.reason
+    assert "b\xe9ad.toml" in str(error.value)
+
+
+def test_freewrist_rt_refuses_a_deeply_nested_gains_file(tmp_path):
+    deep = tmp_path / "d.toml"
+    deep.write_text("a = " + "{b = " * 40000 + "1" + "}" * 40000)
+    out = subprocess.run([str(RT), "--duration", "0.05", "--gains", str(deep)],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, (out.returncode, out.stderr)  # was: SIGSEGV (exit 139)
+    assert "d.toml: (syntax): arrays and inline tables nested more than 64 deep" in out.stderr
 
 
 # ---------------------------------------------------------------- the runner from Python
