@@ -1,5 +1,8 @@
 #include "common.hpp"
 
+#include <cctype>
+#include <string>
+
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/estimation/estimator.hpp"
 
@@ -7,56 +10,27 @@ namespace freewrist {
 namespace bindings {
 namespace {
 
+/// A Python enum from its C++ table of names (named_enum.hpp): each value
+/// named in upper case, with its description as its doc.
+template <class Enum, std::size_t N>
+void bind_named_enum(py::module_& m, const char* name, const char* doc, const NamedValue<Enum> (&table)[N]) {
+  py::enum_<Enum> e(m, name, doc);
+  for (const NamedValue<Enum>& v : table) {
+    std::string upper(v.name);
+    for (char& c : upper) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    e.value(upper.c_str(), v.value, v.description);
+  }
+}
 
 }  // namespace
 
 void bind_control(py::module_& m) {
-  py::enum_<Mode>(m, "Mode", "Operating mode of the supervisor.")
-      .value("DISABLED", Mode::kDisabled)
-      .value("FREE", Mode::kFree)
-      .value("LOCKED", Mode::kLocked)
-      .value("ADJUSTMENT", Mode::kAdjustment)
-      .value("FAULT", Mode::kFault);
-  py::enum_<FaultCause>(m, "FaultCause", "Why the supervisor latched FAULT.")
-      .value("NONE", FaultCause::kNone)
-      .value("BACKEND_READ_ERROR", FaultCause::kBackendReadError)
-      .value("BACKEND_WRITE_ERROR", FaultCause::kBackendWriteError)
-      .value("NON_FINITE_STATE", FaultCause::kNonFiniteState)
-      .value("NON_FINITE_COMMAND", FaultCause::kNonFiniteCommand)
-      .value("CLOCK_NOT_MONOTONIC", FaultCause::kClockNotMonotonic)
-      .value("WATCHDOG", FaultCause::kWatchdog)
-      .value("ENCODER_JUMP", FaultCause::kEncoderJump)
-      .value("VELOCITY_LIMIT", FaultCause::kVelocityLimit)
-      .value("FOLLOWING_ERROR", FaultCause::kFollowingError)
-      .value("BRAKE_FAILURE", FaultCause::kBrakeFailure)
-      .value("ENCODER_MISMATCH", FaultCause::kEncoderMismatch);
-  py::enum_<CommandStatus>(m, "CommandStatus", "Answer of the supervisor to a command.")
-      .value("ACCEPTED", CommandStatus::kAccepted)
-      .value("REJECTED_IN_FAULT", CommandStatus::kRejectedInFault)
-      .value("REJECTED_DISABLED", CommandStatus::kRejectedDisabled)
-      .value("REJECTED_INVALID", CommandStatus::kRejectedInvalid)
-      .value("BACKEND_ERROR", CommandStatus::kBackendError)
-      .value("REJECTED_NO_ESTIMATOR", CommandStatus::kRejectedNoEstimator)
-      .value("REJECTED_OUTSIDE_WORKSPACE", CommandStatus::kRejectedOutsideWorkspace)
-      .value("REJECTED_ILL_CONDITIONED", CommandStatus::kRejectedIllConditioned)
-      .value("REJECTED_STEP_TOO_LARGE", CommandStatus::kRejectedStepTooLarge);
-  py::enum_<TipLaw>(m, "TipLaw", "Tip targeting law: OPEN_LOOP (Eq. 4) or CLOSED_LOOP at T (Eq. 18).")
-      .value("OPEN_LOOP", TipLaw::kOpenLoop)
-      .value("CLOSED_LOOP", TipLaw::kClosedLoop);
-  py::enum_<MoveOutcome>(m, "MoveOutcome", "How a tip move ended.")
-      .value("NONE", MoveOutcome::kNone)
-      .value("ACTIVE", MoveOutcome::kActive)
-      .value("ARRIVED", MoveOutcome::kArrived)
-      .value("TIMEOUT", MoveOutcome::kTimeout)
-      .value("FAULT", MoveOutcome::kFault)
-      .value("ILL_CONDITIONED", MoveOutcome::kIllConditioned)
-      .value("ABORTED", MoveOutcome::kAborted);
-  py::enum_<WorkspaceCheck>(m, "WorkspaceCheck", "Where a tip target is with respect to the workspace.")
-      .value("INSIDE", WorkspaceCheck::kInside)
-      .value("NON_FINITE", WorkspaceCheck::kNonFinite)
-      .value("OUTSIDE_CONE", WorkspaceCheck::kOutsideCone)
-      .value("OUTSIDE_DEPTH", WorkspaceCheck::kOutsideDepth)
-      .value("OUTSIDE_TIP_MOBILITY", WorkspaceCheck::kOutsideTipMobility);
+  bind_named_enum(m, "Mode", "Operating mode of the supervisor.", kModeNames);
+  bind_named_enum(m, "FaultCause", "Why the supervisor latched FAULT.", kFaultCauseNames);
+  bind_named_enum(m, "CommandStatus", "Answer of the supervisor to a command.", kCommandStatusNames);
+  bind_named_enum(m, "TipLaw", "Tip targeting law: OPEN_LOOP (Eq. 4) or CLOSED_LOOP at T (Eq. 18).", kTipLawNames);
+  bind_named_enum(m, "MoveOutcome", "How a tip move ended.", kMoveOutcomeNames);
+  bind_named_enum(m, "WorkspaceCheck", "Where a tip target is with respect to the workspace.", kWorkspaceCheckNames);
 
   py::class_<TargetingWorkspace> workspace(m, "TargetingWorkspace", R"doc(
 Where tip targets may be (base frame): a truncated cone (apex at the insertion
@@ -125,11 +99,7 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readwrite("max_tick_interval_periods", &WatchdogConfig::max_tick_interval_periods)
       .def_readwrite("overrun_tolerance", &WatchdogConfig::overrun_tolerance)
       .def_readwrite("max_consecutive_overruns", &WatchdogConfig::max_consecutive_overruns);
-  py::enum_<TickStatus>(m, "TickStatus", "Outcome of one control tick.")
-      .value("OK", TickStatus::kOk)
-      .value("LIMITED", TickStatus::kLimited)
-      .value("DISABLED", TickStatus::kDisabled)
-      .value("FAULT", TickStatus::kFault);
+  bind_named_enum(m, "TickStatus", "Outcome of one control tick.", kTickStatusNames);
 
   py::class_<WristImpedanceGains>(m, "WristImpedanceGains",
                                   "Impedance at W: f = k_p e + k_i int(e) - k_d v_W (N/m, N/(m s), N s/m).")

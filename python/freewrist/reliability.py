@@ -1,4 +1,4 @@
-"""``freewrist reliability``: the fault campaign (issue 7, docs/reliability.md).
+"""``freewrist reliability``: the fault campaign (docs/reliability.md).
 
 Each fault is injected, scripted in time, into a fresh simulated session (the
 C++ SimBackend and supervisor), and the report says, for each: that it was
@@ -15,6 +15,11 @@ recovered, a derated drive delivers less than it is asked, a failed brake does
 not engage when asked, the late tick's stall shows in the time stamps, the
 shove in the force the backend applied, the scripted NaN in what the backend
 serves (and the supervisor read it).
+
+Each case is data (``FaultCase``): how the session is set up before the fault,
+how the fault is injected, and how its injection is shown in the backend. A new
+fault is one entry of ``CASES`` (and, in C++, one ``FaultCause`` with its name
+in ``kFaultCauseNames`` and its check in ``SafetyMonitor``).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -31,6 +37,31 @@ from . import _core as core
 T_INJECT = 0.5  # s: the session runs LOCKED (or as the case says) before the fault
 T_AFTER = 0.5   # s after the injection
 
+# The injected faults' parameters (shared by the injections and the evidence probes).
+JUMP_RAD = 0.05
+NOISE_STD_RAD = 0.02
+NOISE_TICKS = 200          # the burst lasts 0.2 s at 1 kHz...
+NOISE_PROBE_TICK = 100     # ...and is probed half-way, well after its 20-tick bound
+DERATED_TORQUE_NM = 3.0
+STALL_PERIODS = 5
+SHOVE_N, SHOVE_TICKS = 150.0, 60
+
+
+@dataclass
+class Run:
+    """One case's run, as its injection and its evidence probe see it."""
+
+    session: object               # the SimSession (the scripted case: a ScriptedRun)
+    t0: float                     # the first tick with the fault
+    t_before: float               # the last tick before it
+    stall_periods: int = 0        # the injection may stall the loop (a late tick)...
+    force: Optional[np.ndarray] = None  # ...or push at W (one row per tick after the injection)
+    tr: object = None             # what the run recorded from t0 on (set before the evidence is probed)
+
+
+def _locked(session) -> None:
+    """The default setup: the session stays LOCKED where enable() put it."""
+
 
 @dataclass
 class FaultCase:
@@ -38,37 +69,19 @@ class FaultCase:
     expected: tuple           # the FaultCause names that may latch (the first detector to see it)
     max_ticks_to_fault: int   # the bound we state (and test)
     description: str
+    # inject(run): schedule the fault at run.t0 (or stall, push, disable...); evidence(run) -> (injected, how):
+    # the fault shown in effect in the backend, independently of what the supervisor detected.
+    inject: Callable
+    evidence: Callable
+    setup: Callable = _locked  # setup(session): the mode (and goal) the fault meets
     # How far W may move (mm, the true W from the injection to the end of the run): the bounds we
     # state (and test). A fault caught before the controller acts on it moves nothing (< 0.1 mm).
     max_wrist_motion_mm: float = 0.1
     min_wrist_motion_mm: float = 0.0  # > 0: the scenario must move W (else it does not test what it says)
-
-
-CASES = [
-    FaultCase("encoder dropout", ("ENCODER_JUMP",), 1, "the shoulder-pitch encoder reads 0 counts"),
-    # W is moving sideways (30 mm goal) when the encoder freezes: it goes on until the mismatch latches.
-    FaultCase("encoder stuck", ("ENCODER_MISMATCH",), 100,
-              "the shoulder-yaw encoder freezes while the robot moves W sideways (ADJUSTMENT)",
-              max_wrist_motion_mm=5.0, min_wrist_motion_mm=0.5),
-    FaultCase("encoder jump", ("ENCODER_JUMP",), 1, "the elbow reading jumps by 0.05 rad"),
-    FaultCase("encoder noise burst", ("ENCODER_JUMP",), 20, "a wrist encoder gets 0.02 rad of noise"),
-    FaultCase("backend read error", ("BACKEND_READ_ERROR",), 1, "read() returns ERROR"),
-    FaultCase("backend write error", ("BACKEND_WRITE_ERROR",), 1, "write() returns ERROR"),
-    # The arm sags until the following error (limit 40 mm) latches, then the brakes stop it within 5 mm.
-    FaultCase("torque saturating", ("FOLLOWING_ERROR", "VELOCITY_LIMIT"), 3000,
-              "the shoulder drive is derated to 3 N m (overheated) for good: below the arm's 3.8 N m of gravity,"
-              " its torque saturates and the arm sags",
-              max_wrist_motion_mm=45.0, min_wrist_motion_mm=10.0),
-    # The motors hold the arm in place of the brakes: it does not fall.
-    FaultCase("brake fails to engage", ("BRAKE_FAILURE",), 1,
-              "the brakes do not engage when the clinician disables the robot", max_wrist_motion_mm=0.5),
-    FaultCase("late tick", ("WATCHDOG",), 1, "the loop stalls for 5 periods"),
-    # FREE mode gives way to the shove until the velocity limit latches; the brakes (limited holding
-    # torque) then slow the arm while the shove goes on.
-    FaultCase("violent shove", ("VELOCITY_LIMIT", "ENCODER_JUMP"), 200, "a 150 N shove at W for 60 ms in FREE mode",
-              max_wrist_motion_mm=40.0, min_wrist_motion_mm=5.0),
-    FaultCase("non-finite reading", ("NON_FINITE_STATE",), 1, "a NaN joint reading (scripted backend)"),
-]
+    probe_at_tick: Optional[int] = None  # probe the evidence this many ticks after the injection (a fault that ends)
+    holding: bool = False      # the safe state is the motors holding the arm (a brake that never engages)
+    readable_at_end: bool = True  # False: a backend in ERROR cannot be read, its last brake feedback is stale
+    runner: Optional[Callable] = None  # runner(case) -> FaultOutcome; default: a fresh SimSession
 
 
 @dataclass
@@ -94,58 +107,15 @@ class FaultOutcome:
     safe_state_held: bool = False
 
 
-def _lost_records(dump, period: float, allowed_gaps: int = 0) -> int:
-    """Ticks missing from the flight recorder's dump (gaps in its time stamps)."""
-    t = np.asarray(dump.t)
-    if t.size < 2:
-        return 0
-    gaps = np.round(np.diff(t) / period).astype(int) - 1
-    return int(max(0, gaps.sum() - allowed_gaps))
+# ---------------------------------------------------------------- injections and evidence
 
-
-def _session(controller_config=None):
-    session = core.SimSession(controller_config=controller_config or core.ControllerConfig())
-    if session.enable() != core.CommandStatus.ACCEPTED:
-        raise RuntimeError("the supervisor refused to enable")
-    return session
-
-
-# The injected faults' parameters (shared by _inject and the evidence probes).
-JUMP_RAD = 0.05
-NOISE_STD_RAD = 0.02
-NOISE_TICKS = 200          # the burst lasts 0.2 s at 1 kHz...
-NOISE_PROBE_TICK = 100     # ...and is probed half-way, well after its 20-tick bound
-DERATED_TORQUE_NM = 3.0
-STALL_PERIODS = 5
-SHOVE_N, SHOVE_TICKS = 150.0, 60
-ENCODER_JOINT = {"encoder dropout": 1, "encoder stuck": 0, "encoder jump": 2, "encoder noise burst": 4}
-# A backend in ERROR cannot be read: the recorded brake feedback is stale (the truth: brakes_engaged_at_end).
-UNREADABLE = ("backend read error", "backend write error")
-
-
-def _inject(session, case: FaultCase, t0: float) -> int:
-    """Inject the case's fault at t0; returns the periods of a deliberate stall (late tick)."""
-    b = session.backend
-    T = core.InjectedFaultType
-    joint = ENCODER_JOINT.get(case.name, -1)
-    if case.name == "encoder dropout":
-        b.inject(T.ENCODER_DROPOUT, joint=joint, t_start=t0)
-    elif case.name == "encoder stuck":
-        b.inject(T.ENCODER_STUCK, joint=joint, t_start=t0)
-    elif case.name == "encoder jump":
-        b.inject(T.ENCODER_JUMP, joint=joint, t_start=t0, magnitude=JUMP_RAD)
-    elif case.name == "encoder noise burst":
-        b.inject(T.ENCODER_NOISE_BURST, joint=joint, t_start=t0, t_end=t0 + NOISE_TICKS * session.period,
-                 magnitude=NOISE_STD_RAD)
-    elif case.name == "backend read error":
-        b.inject(T.READ_ERROR, t_start=t0)
-    elif case.name == "backend write error":
-        b.inject(T.WRITE_ERROR, t_start=t0)
-    elif case.name == "torque saturating":
-        b.inject(T.TORQUE_DERATING, joint=1, t_start=t0, magnitude=DERATED_TORQUE_NM)
-    elif case.name == "brake fails to engage":
-        b.inject(T.BRAKE_FAILURE, t_start=session.time)  # from now: the disable below meets it
-    return STALL_PERIODS if case.name == "late tick" else 0
+def _encoder_fault(kind: str, joint: int, lasts_ticks: Optional[int] = None, magnitude: float = 0.0):
+    """inject(run): the encoder fault `kind` on `joint` from run.t0 (for lasts_ticks, or for good)."""
+    def inject(run: Run) -> None:
+        t_end = {} if lasts_ticks is None else {"t_end": run.t0 + lasts_ticks * run.session.period}
+        run.session.backend.inject(getattr(core.InjectedFaultType, kind), joint=joint, t_start=run.t0,
+                                   magnitude=magnitude, **t_end)
+    return inject
 
 
 def _probe_encoder(session, joint: int):
@@ -162,80 +132,196 @@ def _probe_encoder(session, joint: int):
     return reading, truth, core.ApolloModel().encoder_resolution(joint)
 
 
-def _encoder_evidence(session, case: FaultCase, tr) -> tuple:
-    joint = ENCODER_JOINT[case.name]
-    attempts = 3 if case.name == "encoder noise burst" else 1  # a noise draw may be small: draw again
-    for _ in range(attempts):
-        probe = _probe_encoder(session, joint)
-        if probe is None:
-            return False, f"joint {joint}: the probe read failed"
-        reading, truth, res = probe
-        off = reading - truth
-        text = f"joint {joint} reads {reading:.6f} rad, truly {truth:.6f} rad"
-        if case.name == "encoder dropout":
-            ok = reading == 0.0 and abs(truth) > 2 * res
-        elif case.name == "encoder stuck":
-            # Frozen at what it read at the injection (the supervisor's first reading after it),
-            # while the joint moved on.
-            frozen = float(np.asarray(tr.q_active)[0, joint])
-            ok = reading == frozen and abs(off) > 2 * res
-            text += f" (read {frozen:.6f} rad at the injection)"
-        elif case.name == "encoder jump":
-            ok = abs(off - JUMP_RAD) <= 2 * res
-        else:  # noise burst
-            ok = abs(off) > 2 * res
-        if ok:
-            return True, text
-    return False, text
+def _encoder_evidence(joint: int, shows: Callable, attempts: int = 1):
+    """evidence(run): the encoder's reading against the plant's true angle; shows(reading, truth,
+    resolution, run) -> (the fault is in effect, extra text). A noise draw may be small: draw again."""
+    def evidence(run: Run) -> tuple:
+        for _ in range(attempts):
+            probe = _probe_encoder(run.session, joint)
+            if probe is None:
+                return False, f"joint {joint}: the probe read failed"
+            reading, truth, res = probe
+            ok, extra = shows(reading, truth, res, run)
+            text = f"joint {joint} reads {reading:.6f} rad, truly {truth:.6f} rad{extra}"
+            if ok:
+                return True, text
+        return False, text
+    return evidence
 
 
-def _evidence(session, case: FaultCase, tr, t_before: float) -> tuple:
-    """(injected, how we know): the fault in effect in the backend, probed after the run
-    (the noise burst: while it lasts), independently of what the supervisor detected."""
-    b = session.backend
-    period = session.period
-    if case.name in ENCODER_JOINT:
-        return _encoder_evidence(session, case, tr)
-    if case.name in ("backend read error", "backend write error"):
+def _reads_zero(reading, truth, res, run):
+    return reading == 0.0 and abs(truth) > 2 * res, ""
+
+
+def _frozen_at_injection(joint: int):
+    def shows(reading, truth, res, run):
+        # Frozen at what it read at the injection (the supervisor's first reading after it),
+        # while the joint moved on.
+        frozen = float(np.asarray(run.tr.q_active)[0, joint])
+        return reading == frozen and abs(reading - truth) > 2 * res, f" (read {frozen:.6f} rad at the injection)"
+    return shows
+
+
+def _offset_by_the_jump(reading, truth, res, run):
+    return abs(reading - truth - JUMP_RAD) <= 2 * res, ""
+
+
+def _off_the_truth(reading, truth, res, run):
+    return abs(reading - truth) > 2 * res, ""
+
+
+def _inject_type(kind: str, **kwargs):
+    def inject(run: Run) -> None:
+        run.session.backend.inject(getattr(core.InjectedFaultType, kind), t_start=run.t0, **kwargs)
+    return inject
+
+
+def _backend_error_evidence(failing: str):
+    """evidence(run): the backend ended in ERROR and, recovered, `failing` ('read' or 'write') fails again."""
+    def evidence(run: Run) -> tuple:
+        b = run.session.backend
         if b.lifecycle_state != core.LifecycleState.ERROR:
             return False, f"the backend ended {b.lifecycle_state.name}, not ERROR"
         if b.recover() != core.HalStatus.OK:
             return False, "the backend could not be recovered to probe it"
-        if case.name == "backend read error":
-            status, _ = b.read(session.time)
+        if failing == "read":
+            status, _ = b.read(run.session.time)
             return status == core.HalStatus.ERROR, f"ended in ERROR; recovered, read() gives {status.name}"
-        read_status, _ = b.read(session.time)
+        read_status, _ = b.read(run.session.time)
         b.activate()
-        status = b.write(session.time, np.zeros(3))
+        status = b.write(run.session.time, np.zeros(3))
         return (read_status == core.HalStatus.OK and status == core.HalStatus.ERROR,
                 f"ended in ERROR; recovered, read() gives {read_status.name}, write() {status.name}")
-    if case.name == "torque saturating":
-        # The supervisor asked the shoulder for more than the derated drive gives...
-        asked = float(np.abs(np.asarray(tr.tau_command)[:, 1]).max())
-        # ...and the drive, asked for twice that limit, delivers the limit (one physics step, brakes on).
-        ask = 2.0 * DERATED_TORQUE_NM
-        write = b.write(session.time, np.array([0.0, ask, 0.0]))
-        status, state = b.read(session.time + core.SimBackendConfig().physics_step)
-        delivered = float(state.tau_active[1]) if status == core.HalStatus.OK else float("nan")
-        ok = (write == core.HalStatus.OK and asked > DERATED_TORQUE_NM + 0.1
-              and abs(delivered - DERATED_TORQUE_NM) <= 1e-9)
-        return ok, (f"the supervisor asked the shoulder for up to {asked:.2f} N m; asked for {ask:.2f},"
-                    f" the drive delivers {delivered:.2f}")
-    if case.name == "brake fails to engage":
-        status = b.set_brakes(True)
-        engaged = bool(b.brakes_engaged)
-        return (status == core.HalStatus.OK and not engaged and not np.asarray(tr.brakes_engaged).any(),
-                f"asked to engage (again), the brakes report {'engaged' if engaged else 'not engaged'}")
-    if case.name == "late tick":
-        gap = float(np.asarray(tr.t)[0] - t_before)
-        ok = abs(gap - (STALL_PERIODS + 1) * period) <= 1e-9
-        return ok, f"the first tick after the stall came {gap / period:.3f} periods after the last"
-    if case.name == "violent shove":
-        applied = np.asarray(tr.O_external_force)
-        pushed = np.linalg.norm(applied, axis=1)
-        ok = bool(np.all(pushed[:SHOVE_TICKS] == SHOVE_N) and not pushed[SHOVE_TICKS:].any())
-        return ok, (f"the backend applied {pushed.max():.1f} N at W for {int(np.count_nonzero(pushed))} ticks")
-    return False, "no evidence probe for this case"
+    return evidence
+
+
+def _derated_evidence(run: Run) -> tuple:
+    b = run.session.backend
+    # The supervisor asked the shoulder for more than the derated drive gives...
+    asked = float(np.abs(np.asarray(run.tr.tau_command)[:, 1]).max())
+    # ...and the drive, asked for twice that limit, delivers the limit (one physics step, brakes on).
+    ask = 2.0 * DERATED_TORQUE_NM
+    write = b.write(run.session.time, np.array([0.0, ask, 0.0]))
+    status, state = b.read(run.session.time + core.SimBackendConfig().physics_step)
+    delivered = float(state.tau_active[1]) if status == core.HalStatus.OK else float("nan")
+    ok = (write == core.HalStatus.OK and asked > DERATED_TORQUE_NM + 0.1
+          and abs(delivered - DERATED_TORQUE_NM) <= 1e-9)
+    return ok, (f"the supervisor asked the shoulder for up to {asked:.2f} N m; asked for {ask:.2f},"
+                f" the drive delivers {delivered:.2f}")
+
+
+def _brake_failure_then_disable(run: Run) -> None:
+    run.session.backend.inject(core.InjectedFaultType.BRAKE_FAILURE, t_start=run.session.time)  # from now on
+    run.session.supervisor.disable()  # the brakes are asked to engage... and do not
+
+
+def _brake_evidence(run: Run) -> tuple:
+    b = run.session.backend
+    status = b.set_brakes(True)
+    engaged = bool(b.brakes_engaged)
+    return (status == core.HalStatus.OK and not engaged and not np.asarray(run.tr.brakes_engaged).any(),
+            f"asked to engage (again), the brakes report {'engaged' if engaged else 'not engaged'}")
+
+
+def _stall(run: Run) -> None:
+    run.stall_periods = STALL_PERIODS
+
+
+def _stall_evidence(run: Run) -> tuple:
+    period = run.session.period
+    gap = float(np.asarray(run.tr.t)[0] - run.t_before)
+    ok = abs(gap - (STALL_PERIODS + 1) * period) <= 1e-9
+    return ok, f"the first tick after the stall came {gap / period:.3f} periods after the last"
+
+
+def _shove(run: Run) -> None:
+    run.force = np.zeros((int(round(T_AFTER / run.session.period)), 3))
+    run.force[:SHOVE_TICKS, 1] = SHOVE_N
+
+
+def _shove_evidence(run: Run) -> tuple:
+    pushed = np.linalg.norm(np.asarray(run.tr.O_external_force), axis=1)
+    ok = bool(np.all(pushed[:SHOVE_TICKS] == SHOVE_N) and not pushed[SHOVE_TICKS:].any())
+    return ok, f"the backend applied {pushed.max():.1f} N at W for {int(np.count_nonzero(pushed))} ticks"
+
+
+def _moving_sideways(session) -> None:
+    # W is moving sideways (30 mm goal) when the fault comes.
+    sup = session.supervisor
+    sup.request_mode(core.Mode.ADJUSTMENT)
+    sup.set_wrist_goal(sup.last_tick.O_W + np.array([0.0, 0.03, 0.0]))
+
+
+def _free(session) -> None:
+    session.supervisor.request_mode(core.Mode.FREE)
+
+
+def _nan_reading(run: Run) -> None:
+    run.session.backend.script(q_active=[np.nan, 0.7, -0.7])
+
+
+def _nan_evidence(run: Run) -> tuple:
+    # The backend serves the NaN, and the supervisor read it (every tick since).
+    status, after = run.session.backend.read(998e-3)
+    reads = int(after.sequence) - int(run.session.sequence_before) - 1
+    injected = status == core.HalStatus.OK and bool(np.isnan(after.q_active[0])) and reads >= 1
+    return injected, f"the backend serves q_active[0] = {after.q_active[0]}; the supervisor read it {reads} times"
+
+
+CASES = [
+    FaultCase("encoder dropout", ("ENCODER_JUMP",), 1, "the shoulder-pitch encoder reads 0 counts",
+              inject=_encoder_fault("ENCODER_DROPOUT", 1), evidence=_encoder_evidence(1, _reads_zero)),
+    # W is moving sideways when the encoder freezes: it goes on until the mismatch latches.
+    FaultCase("encoder stuck", ("ENCODER_MISMATCH",), 100,
+              "the shoulder-yaw encoder freezes while the robot moves W sideways (ADJUSTMENT)",
+              inject=_encoder_fault("ENCODER_STUCK", 0), evidence=_encoder_evidence(0, _frozen_at_injection(0)),
+              setup=_moving_sideways, max_wrist_motion_mm=5.0, min_wrist_motion_mm=0.5),
+    FaultCase("encoder jump", ("ENCODER_JUMP",), 1, "the elbow reading jumps by 0.05 rad",
+              inject=_encoder_fault("ENCODER_JUMP", 2, magnitude=JUMP_RAD),
+              evidence=_encoder_evidence(2, _offset_by_the_jump)),
+    FaultCase("encoder noise burst", ("ENCODER_JUMP",), 20, "a wrist encoder gets 0.02 rad of noise",
+              inject=_encoder_fault("ENCODER_NOISE_BURST", 4, lasts_ticks=NOISE_TICKS, magnitude=NOISE_STD_RAD),
+              evidence=_encoder_evidence(4, _off_the_truth, attempts=3), probe_at_tick=NOISE_PROBE_TICK),
+    FaultCase("backend read error", ("BACKEND_READ_ERROR",), 1, "read() returns ERROR",
+              inject=_inject_type("READ_ERROR"), evidence=_backend_error_evidence("read"), readable_at_end=False),
+    FaultCase("backend write error", ("BACKEND_WRITE_ERROR",), 1, "write() returns ERROR",
+              inject=_inject_type("WRITE_ERROR"), evidence=_backend_error_evidence("write"), readable_at_end=False),
+    # The arm sags until the following error (limit 40 mm) latches, then the brakes stop it within 5 mm.
+    FaultCase("torque saturating", ("FOLLOWING_ERROR", "VELOCITY_LIMIT"), 3000,
+              "the shoulder drive is derated to 3 N m (overheated) for good: below the arm's 3.8 N m of gravity,"
+              " its torque saturates and the arm sags",
+              inject=_inject_type("TORQUE_DERATING", joint=1, magnitude=DERATED_TORQUE_NM),
+              evidence=_derated_evidence, max_wrist_motion_mm=45.0, min_wrist_motion_mm=10.0),
+    # The motors hold the arm in place of the brakes: it does not fall.
+    FaultCase("brake fails to engage", ("BRAKE_FAILURE",), 1,
+              "the brakes do not engage when the clinician disables the robot",
+              inject=_brake_failure_then_disable, evidence=_brake_evidence, max_wrist_motion_mm=0.5, holding=True),
+    FaultCase("late tick", ("WATCHDOG",), 1, "the loop stalls for 5 periods", inject=_stall, evidence=_stall_evidence),
+    # FREE mode gives way to the shove until the velocity limit latches; the brakes (limited holding
+    # torque) then slow the arm while the shove goes on.
+    FaultCase("violent shove", ("VELOCITY_LIMIT", "ENCODER_JUMP"), 200, "a 150 N shove at W for 60 ms in FREE mode",
+              inject=_shove, evidence=_shove_evidence, setup=_free, max_wrist_motion_mm=40.0, min_wrist_motion_mm=5.0),
+    FaultCase("non-finite reading", ("NON_FINITE_STATE",), 1, "a NaN joint reading (scripted backend)",
+              inject=_nan_reading, evidence=_nan_evidence, runner=lambda case: _run_scripted(case)),
+]
+
+
+# ---------------------------------------------------------------- running a case
+
+def _lost_records(dump, period: float, allowed_gaps: int = 0) -> int:
+    """Ticks missing from the flight recorder's dump (gaps in its time stamps)."""
+    t = np.asarray(dump.t)
+    if t.size < 2:
+        return 0
+    gaps = np.round(np.diff(t) / period).astype(int) - 1
+    return int(max(0, gaps.sum() - allowed_gaps))
+
+
+def _session(controller_config=None):
+    session = core.SimSession(controller_config=controller_config or core.ControllerConfig())
+    if session.enable() != core.CommandStatus.ACCEPTED:
+        raise RuntimeError("the supervisor refused to enable")
+    return session
 
 
 FIELDS = ("t", "mode", "fault", "tau_command", "O_W_true", "O_external_force", "brakes_engaged", "q_active")
@@ -261,47 +347,39 @@ def _safe_state_held(mode, tau, fault_row: int, safe_row: int, holding: bool, br
 
 
 def run_case(case: FaultCase) -> FaultOutcome:
-    if case.name == "non-finite reading":
-        return _run_scripted_nan(case)
+    if case.runner is not None:
+        return case.runner(case)
     session = _session()
     period = session.period
     sup = session.supervisor
-    n_before = int(round(T_INJECT / period))
-    if case.name == "encoder stuck":
-        sup.request_mode(core.Mode.ADJUSTMENT)
-        sup.set_wrist_goal(sup.last_tick.O_W + np.array([0.0, 0.03, 0.0]))
-    if case.name == "violent shove":
-        sup.request_mode(core.Mode.FREE)
-    session.run(n_before - 1)
-    t_before = session.time
-    t0 = t_before + period  # the next tick
-    stall = _inject(session, case, t0)
+    case.setup(session)
+    session.run(int(round(T_INJECT / period)) - 1)
+    run = Run(session, t0=session.time + period, t_before=session.time)  # the fault from the next tick on
     W0 = np.array(session.backend.true_wrist_position)
-    if stall:
-        session.skip_ticks(stall)
-    if case.name == "brake fails to engage":
-        sup.disable()  # the brakes are asked to engage... and do not
-    shove = None
+    case.inject(run)
+    session.skip_ticks(run.stall_periods)
     n_after = int(round(T_AFTER / period))
-    if case.name == "violent shove":
-        shove = np.zeros((n_after, 3))
-        shove[:SHOVE_TICKS, 1] = SHOVE_N
+
+    def run_for(start: int, n: int):
+        """Ticks start .. start + n after the injection (with their rows of the push, if any)."""
+        return session.run(n) if run.force is None else session.run(n, run.force[start:start + n])
+
     evidence = None
-    if case.name == "encoder noise burst":  # probe the burst while it lasts, then run on
-        first = session.run(NOISE_PROBE_TICK)
-        evidence = _encoder_evidence(session, case, first)
-        tr = _join(first, session.run(n_after - NOISE_PROBE_TICK))
+    if case.probe_at_tick is not None:  # probe the fault while it lasts, then run on
+        run.tr = run_for(0, case.probe_at_tick)
+        evidence = case.evidence(run)
+        run.tr = _join(run.tr, run_for(case.probe_at_tick, n_after - case.probe_at_tick))
     else:
-        tr = session.run(n_after, shove) if shove is not None else session.run(n_after)
+        run.tr = run_for(0, n_after)
+    tr = run.tr
     fault_rows = np.nonzero(tr.mode == int(core.Mode.FAULT))[0]
     detected = core.FaultCause(int(tr.fault[fault_rows[0]])).name if fault_rows.size else "NONE"
     # A fault latched between ticks (disable() meeting a failed brake) counts as the first tick's.
     ticks_to_fault = int(fault_rows[0] + 1) if fault_rows.size else -1
-    holding = case.name == "brake fails to engage"
-    safe = np.nonzero((tr.mode == int(core.Mode.FAULT)) & np.all(tr.tau_command == 0.0, axis=1))[0]
-    if holding:
-        # The brakes never engage: the safe state is the motors holding the arm (not zero torque).
-        safe = np.nonzero((tr.mode == int(core.Mode.FAULT)) & np.any(tr.tau_command != 0.0, axis=1))[0]
+    faulted = tr.mode == int(core.Mode.FAULT)
+    # The safe state: zero torque; a brake that never engages: the motors holding the arm (never zero).
+    output = np.any(tr.tau_command != 0.0, axis=1) if case.holding else np.all(tr.tau_command == 0.0, axis=1)
+    safe = np.nonzero(faulted & output)[0]
     brakes = session.backend.brakes_engaged  # the truth (a failed backend's last reading may be stale)
     ticks_to_safe = int(safe[0] + 1) if safe.size else -1
     dump = sup.flight_recorder(True)
@@ -310,17 +388,17 @@ def run_case(case: FaultCase) -> FaultOutcome:
     assert np.isfinite(torques).all() and (torques <= limits + 1e-9).all()
     motion = float(np.linalg.norm(np.asarray(tr.O_W_true) - W0, axis=1).max() * 1e3)
     # Last: the probes may change the backend (recover it, write to it).
-    injected, how = evidence if evidence is not None else _evidence(session, case, tr, t_before)
+    injected, how = evidence if evidence is not None else case.evidence(run)
     return FaultOutcome(
         name=case.name, description=case.description, injected=bool(injected), detected=detected,
         expected=" or ".join(case.expected),
         ok=_ok(case, bool(injected), detected, ticks_to_fault, motion),
         ticks_to_fault=ticks_to_fault, ticks_to_safe_state=ticks_to_safe, max_ticks_to_fault=case.max_ticks_to_fault,
         wrist_motion_mm=motion, brakes_engaged_at_end=bool(brakes), max_abs_torque_nm=float(torques.max()),
-        lost_records=_lost_records(dump, period, allowed_gaps=stall), injection_evidence=how,
+        lost_records=_lost_records(dump, period, allowed_gaps=run.stall_periods), injection_evidence=how,
         max_wrist_motion_mm=case.max_wrist_motion_mm, min_wrist_motion_mm=case.min_wrist_motion_mm,
-        safe_state_held=_safe_state_held(tr.mode, tr.tau_command, ticks_to_fault - 1, ticks_to_safe - 1, holding,
-                                         None if holding or case.name in UNREADABLE else tr.brakes_engaged))
+        safe_state_held=_safe_state_held(tr.mode, tr.tau_command, ticks_to_fault - 1, ticks_to_safe - 1, case.holding,
+                                         tr.brakes_engaged if case.readable_at_end and not case.holding else None))
 
 
 def _ok(case: FaultCase, injected: bool, detected: str, ticks_to_fault: int, motion_mm: float) -> bool:
@@ -328,16 +406,26 @@ def _ok(case: FaultCase, injected: bool, detected: str, ticks_to_fault: int, mot
             and case.min_wrist_motion_mm <= motion_mm <= case.max_wrist_motion_mm)
 
 
-def _run_scripted_nan(case: FaultCase) -> FaultOutcome:
+@dataclass
+class ScriptedRun:
+    """The session of a case on the scripted backend (a NaN the simulator cannot produce)."""
+
+    backend: object
+    supervisor: object
+    sequence_before: int = 0  # the backend's read count before the injection
+
+
+def _run_scripted(case: FaultCase) -> FaultOutcome:
     backend = core.ScriptedBackend()
     sup = core.Supervisor(backend)
     sup.enable(0.0)
     for k in range(1, 500):
         sup.tick(k * 1e-3)
-    # The backend's read count before the NaN (a probe at the last tick's time changes nothing).
+    # The backend's read count before the fault (a probe at the last tick's time changes nothing).
     _, before = backend.read(499e-3)
     W0 = np.array(sup.last_tick.O_W)
-    backend.script(q_active=[np.nan, 0.7, -0.7])
+    run = Run(ScriptedRun(backend, sup, int(before.sequence)), t0=500e-3, t_before=499e-3)
+    case.inject(run)
     ticks, safe, tau_max, motion, modes, taus, brakes = -1, -1, 0.0, 0.0, [], [], []
     for k in range(1, 500):
         sup.tick((499 + k) * 1e-3)
@@ -352,19 +440,14 @@ def _run_scripted_nan(case: FaultCase) -> FaultOutcome:
         if safe < 0 and sup.mode == core.Mode.FAULT and not np.any(tau):
             safe = k
     detected = sup.fault_cause.name
-    # Evidence: the backend serves the NaN, and the supervisor read it (every tick since).
-    status, after = backend.read(998e-3)
-    reads = int(after.sequence) - int(before.sequence) - 1
-    injected = status == core.HalStatus.OK and bool(np.isnan(after.q_active[0])) and reads >= 1
+    injected, how = case.evidence(run)
     return FaultOutcome(
         name=case.name, description=case.description, injected=injected, detected=detected,
         expected=" or ".join(case.expected), ok=_ok(case, injected, detected, ticks, motion),
         ticks_to_fault=ticks, ticks_to_safe_state=safe, max_ticks_to_fault=case.max_ticks_to_fault,
         wrist_motion_mm=motion,  # the supervisor's W (a scripted backend has no true one)
         brakes_engaged_at_end=bool(backend.brakes_engaged), max_abs_torque_nm=tau_max,
-        lost_records=_lost_records(sup.flight_recorder(True), 1e-3),
-        injection_evidence=f"the backend serves q_active[0] = {after.q_active[0]}; the supervisor read it"
-                           f" {reads} times",
+        lost_records=_lost_records(sup.flight_recorder(True), 1e-3), injection_evidence=how,
         max_wrist_motion_mm=case.max_wrist_motion_mm, min_wrist_motion_mm=case.min_wrist_motion_mm,
         safe_state_held=_safe_state_held(modes, np.array(taus), ticks - 1, safe - 1, False, brakes))
 

@@ -15,38 +15,6 @@ void require(bool ok, const std::string& field, const char* reason) {
 
 }  // namespace
 
-const char* to_string(TipLaw law) {
-  switch (law) {
-    case TipLaw::kOpenLoop: return "open_loop";
-    case TipLaw::kClosedLoop: return "closed_loop";
-  }
-  return "unknown";
-}
-
-const char* to_string(MoveOutcome outcome) {
-  switch (outcome) {
-    case MoveOutcome::kNone: return "none";
-    case MoveOutcome::kActive: return "active";
-    case MoveOutcome::kArrived: return "arrived";
-    case MoveOutcome::kTimeout: return "timeout";
-    case MoveOutcome::kFault: return "fault";
-    case MoveOutcome::kIllConditioned: return "ill_conditioned";
-    case MoveOutcome::kAborted: return "aborted";
-  }
-  return "unknown";
-}
-
-const char* to_string(WorkspaceCheck check) {
-  switch (check) {
-    case WorkspaceCheck::kInside: return "inside";
-    case WorkspaceCheck::kNonFinite: return "non_finite";
-    case WorkspaceCheck::kOutsideCone: return "outside_cone";
-    case WorkspaceCheck::kOutsideDepth: return "outside_depth";
-    case WorkspaceCheck::kOutsideTipMobility: return "outside_tip_mobility";
-  }
-  return "unknown";
-}
-
 TargetingWorkspace TargetingWorkspace::around_probe(const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_T,
                                                     double wrist_to_apex_m, double tip_mobility_radius_m) {
   TargetingWorkspace ws;

@@ -7,6 +7,8 @@
 #include <ostream>
 #include <limits>
 #include <random>
+#include <stdexcept>
+#include <utility>
 
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/estimation/fixed_estimator.hpp"
@@ -338,6 +340,138 @@ TEST(SupervisorEstimator, AStaleEstimatorMakesTargetingFallBackToTheFixedModel) 
   for (int i = 0; i < 30; ++i, ++k) sup.tick((k + 1) * 1e-3);
   EXPECT_FALSE(sup.estimator_fallback());
   EXPECT_NEAR(sup.last_tick().I_J(0, 0), -0.3, 1e-12);
+}
+
+// The rule, at its boundary: the fallback starts when the last
+// estimator_stale_periods calls all failed (REJECTED or REVERTED), not one
+// later, and ends at the first call that does not fail, a SKIPPED one too.
+class StalenessBoundary : public ::testing::TestWithParam<int> {};
+
+TEST_P(StalenessBoundary, FallbackAfterExactlyStalePeriodsFailuresEndsAtTheFirstCallThatDoesNotFail) {
+  const int stale_periods = GetParam();
+  ControllerConfig config;
+  config.targeting.estimator_stale_periods = stale_periods;
+  config.targeting.estimator_decimation = 1;  // one estimator call per tick: the count is exact
+  ScriptedBackend backend;
+  Supervisor sup(backend, ApolloModel{}, config);
+  ASSERT_EQ(sup.enable(0.0), CommandStatus::kAccepted);
+  EstimatorLimits strict;
+  strict.max_step_m = 2e-4;  // a step over 0.2 mm per call is REJECTED as a glitch
+  auto estimator = std::make_shared<FixedEstimator>(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal(), 1e-4, strict);
+  sup.attach_estimator(estimator);
+  double t = 0.0;
+  const auto tick = [&] { sup.tick(t += 1e-3); };
+  tick();  // primes the sequence
+  ASSERT_EQ(estimator->health().last_status, EstimatorStatus::kPrimed);
+  // Each tick W moves ~0.25 mm (0.0013 rad at 0.19 m): every call is REJECTED.
+  for (int failures = 1; failures <= stale_periods; ++failures) {
+    backend.scripted_state.q_active(0) += 1.3e-3;
+    tick();
+    ASSERT_EQ(estimator->health().last_status, EstimatorStatus::kRejected);
+    EXPECT_EQ(sup.estimator_fallback(), failures >= stale_periods) << failures << " failures";
+    EXPECT_EQ(sup.last_tick().estimator_fallback, failures >= stale_periods) << failures << " failures";
+  }
+  EXPECT_NEAR(sup.last_tick().I_J(0, 0), config.targeting.fallback_J(0, 0), 1e-12);
+  ASSERT_NE(sup.mode(), Mode::kFault);
+  // Still: the next call is SKIPPED (a step below r_eps), and that ends the fallback.
+  tick();
+  ASSERT_EQ(estimator->health().last_status, EstimatorStatus::kSkipped);
+  EXPECT_FALSE(sup.estimator_fallback());
+  EXPECT_FALSE(sup.last_tick().estimator_fallback);
+  EXPECT_NEAR(sup.last_tick().I_J(0, 0), -0.3, 1e-12);
+  // One failure short of the count again: no fallback.
+  for (int failures = 1; failures < stale_periods; ++failures) {
+    backend.scripted_state.q_active(0) += 1.3e-3;
+    tick();
+    EXPECT_FALSE(sup.estimator_fallback());
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Periods, StalenessBoundary, ::testing::Values(1, 2, 3, 7));
+
+// A backend whose lifecycle hooks throw (a driver, a bus that fails by exception).
+class ThrowingBackend final : public JointBackend {
+ public:
+  bool throw_on_configure = false;
+  bool throw_on_activate = false;
+  bool throw_on_deactivate = false;
+  bool throw_on_recover = false;
+  bool brakes = true;
+
+ protected:
+  bool on_configure() override {
+    if (throw_on_configure) throw std::runtime_error("configure: no such device");
+    return true;
+  }
+  bool on_activate() override {
+    if (throw_on_activate) throw std::runtime_error("activate: bus off");
+    return true;
+  }
+  bool on_deactivate() override {
+    if (throw_on_deactivate) throw std::runtime_error("deactivate: bus off");
+    return true;
+  }
+  bool on_recover() override {
+    if (throw_on_recover) throw std::runtime_error("recover: bus off");
+    return true;
+  }
+  void on_error() noexcept override { brakes = true; }
+  bool do_read(double t_s, JointState& state) noexcept override {
+    state = JointState{};
+    state.stamp_s = t_s;
+    state.q_active = NominalPose::active_joints_rad();
+    state.q_passive = NominalPose::joints_rad().tail<3>();
+    state.brakes_engaged = brakes;
+    return true;
+  }
+  bool do_write(double, const JointCommand&) noexcept override { return true; }
+  bool do_set_brakes(bool engaged) noexcept override {
+    brakes = engaged;
+    return true;
+  }
+};
+
+TEST(SupervisorLifecycle, ABackendThatThrowsIsAStatusNeverAnException) {
+  // Callable from a noexcept loop (Loop::run): the commands say so in their type.
+  static_assert(noexcept(std::declval<Supervisor&>().enable(0.0)), "enable() must not throw");
+  static_assert(noexcept(std::declval<Supervisor&>().disable()), "disable() must not throw");
+  static_assert(noexcept(std::declval<Supervisor&>().recover(0.0)), "recover() must not throw");
+  static_assert(noexcept(std::declval<Supervisor&>().request_mode(Mode::kLocked)), "request_mode() must not throw");
+  static_assert(noexcept(std::declval<Supervisor&>().start_tip_move(std::declval<const TipMoveRequest&>())),
+                "start_tip_move() must not throw");
+
+  ThrowingBackend backend;
+  Supervisor sup(backend, ApolloModel{}, ControllerConfig{});
+  backend.throw_on_configure = true;
+  EXPECT_EQ(sup.enable(0.0), CommandStatus::kBackendError);
+  EXPECT_EQ(sup.mode(), Mode::kDisabled);
+  EXPECT_TRUE(backend.brakes);
+  EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kError);  // a hook that throws has failed
+  // Recovered (its own recover throwing first), it enables.
+  backend.throw_on_configure = false;
+  backend.throw_on_recover = true;
+  EXPECT_EQ(sup.recover(0.001), CommandStatus::kBackendError);
+  backend.throw_on_recover = false;
+  EXPECT_EQ(sup.recover(0.002), CommandStatus::kAccepted);
+  ASSERT_EQ(backend.lifecycle_state(), LifecycleState::kInactive);
+
+  backend.throw_on_activate = true;
+  EXPECT_EQ(sup.enable(0.003), CommandStatus::kBackendError);
+  EXPECT_EQ(sup.mode(), Mode::kDisabled);
+  EXPECT_TRUE(backend.brakes);
+  EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kError);
+  backend.throw_on_activate = false;
+  ASSERT_EQ(sup.recover(0.004), CommandStatus::kAccepted);
+  ASSERT_EQ(sup.enable(0.005), CommandStatus::kAccepted);
+  EXPECT_EQ(sup.mode(), Mode::kLocked);
+  EXPECT_FALSE(backend.brakes);
+
+  // disable() with a deactivation that throws: brakes on, the backend in ERROR, DISABLED.
+  backend.throw_on_deactivate = true;
+  EXPECT_EQ(sup.disable(), CommandStatus::kAccepted);
+  EXPECT_EQ(sup.mode(), Mode::kDisabled);
+  EXPECT_TRUE(backend.brakes);
+  EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kError);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@ is detected with its named cause within its stated bound, reaches the safe
 state and holds it, W moves no more than the case's stated bound, and nothing
 is lost."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -54,20 +55,21 @@ def test_physical_outcomes(outcomes):
             assert o.brakes_engaged_at_end, name
 
 
-def test_injected_is_evidence_not_a_claim(monkeypatch):
-    """With nothing injected, the probes find no fault in effect: the campaign says 'not injected', not ok."""
-    monkeypatch.setattr(reliability, "_inject", lambda session, case, t0: 0)  # no fault, no stall
-
-    class NoNan(fw.ScriptedBackend):
-        def script(self, **kwargs):
-            pass  # the NaN never reaches the backend
-
-    monkeypatch.setattr(reliability.core, "ScriptedBackend", NoNan)
+def test_injected_is_evidence_not_a_claim():
+    """With nothing injected (no fault, no stall, no push, no NaN, no disable), the probes find no
+    fault in effect: the campaign says 'not injected', not ok, for every case."""
     for case in reliability.CASES:
-        if case.name == "violent shove":
-            continue  # not injected by _inject: the run itself pushes (its evidence: the force the backend applied)
-        o = reliability.run_case(case)
+        o = reliability.run_case(dataclasses.replace(case, inject=lambda run: None))
         assert not o.injected and not o.ok, o
+
+
+def test_a_case_is_data():
+    """A case carries its setup, injection and evidence: the campaign has no per-case branch."""
+    import inspect
+    source = inspect.getsource(reliability)
+    assert "case.name ==" not in source and "case.name in" not in source
+    for case in reliability.CASES:
+        assert callable(case.inject) and callable(case.evidence) and callable(case.setup), case.name
 
 
 def test_flight_recorder_dump_holds_the_moments_before_the_fault():

@@ -47,9 +47,10 @@ struct TargetingConfig {
   double min_singular_value = 0.05;
   /// The estimator runs every this many ticks (10 ms at 1 kHz, as the paper).
   int estimator_decimation = 10;
-  /// An estimator whose last this-many calls all failed (rejected or reverted
-  /// samples: it is not keeping its estimate up) is stale: targeting falls
-  /// back to fallback_J until it accepts a sample again.
+  /// An estimator whose last this-many calls all failed (REJECTED or REVERTED:
+  /// it is not keeping its estimate up) is stale: targeting falls back to
+  /// fallback_J from that call on, until the first call that does not fail
+  /// (UPDATED, or SKIPPED: a sample too small to learn from is no failure).
   int estimator_stale_periods = 3;
   /// The fixed model of the fallback, insertion frame (the paper's fixed RCM).
   Eigen::Matrix3d fallback_J = paper_fixed_rcm_J();

@@ -17,6 +17,7 @@
 
 #include "freewrist/control/controller_config.hpp"
 #include "freewrist/control/laws.hpp"
+#include "freewrist/control/named_enum.hpp"
 
 namespace freewrist {
 
@@ -25,27 +26,55 @@ enum class TipLaw : int {
   kClosedLoop = 1,  // Eq. 18
 };
 
+inline constexpr NamedValue<TipLaw> kTipLawNames[] = {
+    {TipLaw::kOpenLoop, "open_loop", "Eq. 4: W_goal = W_0 + J^-1 (T_d - T_0)"},
+    {TipLaw::kClosedLoop, "closed_loop", "Eq. 18: the impedance law on J^-1 (T_d - T)"},
+};
+
 enum class MoveOutcome : int {
-  kNone = 0,            // no move yet
-  kActive = 1,          // under way
-  kArrived = 2,         // within tolerance for the dwell time
-  kTimeout = 3,         // not arrived in time
-  kFault = 4,           // the supervisor faulted during the move
-  kIllConditioned = 5,  // J became too ill-conditioned to invert safely: stopped
-  kAborted = 6,         // another mode was requested
+  kNone = 0,
+  kActive = 1,
+  kArrived = 2,
+  kTimeout = 3,
+  kFault = 4,
+  kIllConditioned = 5,
+  kAborted = 6,
+};
+
+inline constexpr NamedValue<MoveOutcome> kMoveOutcomeNames[] = {
+    {MoveOutcome::kNone, "none", "no move yet"},
+    {MoveOutcome::kActive, "active", "under way"},
+    {MoveOutcome::kArrived, "arrived", "within tolerance for the dwell time"},
+    {MoveOutcome::kTimeout, "timeout", "not arrived in time"},
+    {MoveOutcome::kFault, "fault", "the supervisor faulted during the move"},
+    {MoveOutcome::kIllConditioned, "ill_conditioned", "J became too ill-conditioned to invert safely: stopped"},
+    {MoveOutcome::kAborted, "aborted", "another mode was requested"},
 };
 
 enum class WorkspaceCheck : int {
   kInside = 0,
   kNonFinite = 1,
-  kOutsideCone = 2,          // the probe would leave the cone of allowed orientations
-  kOutsideDepth = 3,         // beyond the truncation of the cone
-  kOutsideTipMobility = 4,   // beyond the tip's anatomical mobility (the cervix)
+  kOutsideCone = 2,
+  kOutsideDepth = 3,
+  kOutsideTipMobility = 4,
 };
 
-const char* to_string(TipLaw law);
-const char* to_string(MoveOutcome outcome);
-const char* to_string(WorkspaceCheck check);
+inline constexpr NamedValue<WorkspaceCheck> kWorkspaceCheckNames[] = {
+    {WorkspaceCheck::kInside, "inside", "inside the workspace"},
+    {WorkspaceCheck::kNonFinite, "non_finite", "a NaN or Inf target"},
+    {WorkspaceCheck::kOutsideCone, "outside_cone", "the probe would leave the cone of allowed orientations"},
+    {WorkspaceCheck::kOutsideDepth, "outside_depth", "beyond the truncation of the cone (or behind its apex)"},
+    {WorkspaceCheck::kOutsideTipMobility, "outside_tip_mobility",
+     "beyond the tip's anatomical mobility (the cervix)"},
+};
+
+static_assert(lists_every_value_in_order(kTipLawNames), "kTipLawNames must list every TipLaw in order");
+static_assert(lists_every_value_in_order(kMoveOutcomeNames), "kMoveOutcomeNames must list every MoveOutcome");
+static_assert(lists_every_value_in_order(kWorkspaceCheckNames), "kWorkspaceCheckNames must list every WorkspaceCheck");
+
+constexpr const char* to_string(TipLaw law) noexcept { return name_in(kTipLawNames, law); }
+constexpr const char* to_string(MoveOutcome outcome) noexcept { return name_in(kMoveOutcomeNames, outcome); }
+constexpr const char* to_string(WorkspaceCheck check) noexcept { return name_in(kWorkspaceCheckNames, check); }
 
 /// Where a tip target may be (the paper, Sec. 2): a truncated cone of 40 deg
 /// top angle with its apex at the insertion point, and a small mobility of the

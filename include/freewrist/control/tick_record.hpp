@@ -1,61 +1,14 @@
-// The operating modes, fault causes and statuses of the supervisor, and the
-// record of one tick (what the loop saw and did), shared by the supervisor,
-// the flight recorder and the session's trajectories.
+// The record of one tick (what the loop saw and did), shared by the
+// supervisor, the flight recorder and the session's trajectories.
 #pragma once
 
 #include <Eigen/Core>
 
+#include "freewrist/control/modes.hpp"
 #include "freewrist/control/targeting.hpp"
 #include "freewrist/linalg.hpp"
 
 namespace freewrist {
-
-enum class Mode : int {
-  kDisabled = 0,
-  kFree = 1,        // gravity compensation only: the clinician moves the probe
-  kLocked = 2,      // impedance at W around the captured set-point
-  kAdjustment = 3,  // the robot moves W itself along a smooth set-point
-  kFault = 4,
-};
-
-enum class FaultCause : int {
-  kNone = 0,
-  kBackendReadError = 1,
-  kBackendWriteError = 2,
-  kNonFiniteState = 3,
-  kNonFiniteCommand = 4,
-  kClockNotMonotonic = 5,
-  kWatchdog = 6,        // a tick came too late, or too many overruns in a row
-  kEncoderJump = 7,     // a reading moved more than v_max dt + margin in one tick
-  kVelocityLimit = 8,   // a motorised joint faster than its limit
-  kFollowingError = 9,  // W too far from its set-point (LOCKED, ADJUSTMENT)
-  kBrakeFailure = 10,   // the brakes did not report engaged in time
-  kEncoderMismatch = 11,  // the position readings disagree with the drives' velocity (a stuck signal)
-};
-
-enum class CommandStatus : int {
-  kAccepted = 0,
-  kRejectedInFault = 1,     // recover() first
-  kRejectedDisabled = 2,    // enable() first
-  kRejectedInvalid = 3,     // not a mode you can request, or a non-finite target
-  kBackendError = 4,        // the backend refused a lifecycle step
-  kRejectedNoEstimator = 5,       // a tip move needs an attached estimator of J
-  kRejectedOutsideWorkspace = 6,  // the tip target is outside the workspace (or non-finite)
-  kRejectedIllConditioned = 7,    // J is too ill-conditioned to invert safely
-  kRejectedStepTooLarge = 8,      // J^-1 would send W further than max_wrist_step_m
-};
-
-enum class TickStatus : int {
-  kOk = 0,
-  kLimited = 1,   // the safety filter saturated or rate-limited the law
-  kDisabled = 2,  // nothing commanded
-  kFault = 3,     // in FAULT: the safe output
-};
-
-const char* to_string(Mode mode);
-const char* to_string(FaultCause cause);
-const char* to_string(CommandStatus status);
-const char* to_string(TickStatus status);
 
 /// Everything one tick saw and did (base frame).
 struct TickRecord {
