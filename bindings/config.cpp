@@ -12,6 +12,7 @@
 
 #include "common.hpp"
 #include "freewrist/config/controller_config_file.hpp"
+#include "freewrist/config/toml_text.hpp"
 #include "freewrist/sim/session_setup.hpp"
 #include "freewrist/sim/scenario_file.hpp"
 
@@ -245,6 +246,17 @@ it. Raises ScenarioError(file, field, reason).)doc");
         "A path (with '/' or ending in .toml; it must exist) or a built-in name looked up as <dir>/<name>.toml. "
         "Raises ScenarioError.");
   m.def("scenario_names", &scenario_names, py::arg("dir"), "Names of the *.toml files of a folder, sorted.");
+
+  // ---------------------------------------------------------------- TOML text's bounds
+  m.attr("MAX_TOML_NESTING") = kMaxTomlNesting;
+  m.attr("MAX_TOML_KEY_PARTS") = kMaxTomlKeyParts;
+  m.def("read_toml_file", &read_toml_file, py::arg("path"), py::arg("what") = "TOML file",
+        "The text of a TOML file read as the C++ loaders read theirs: bounded (a regular file of at most 1 MiB, "
+        "a path without NUL), UTF-8, nesting at most MAX_TOML_NESTING deep and dotted keys of at most "
+        "MAX_TOML_KEY_PARTS parts. Raises ConfigFileError(file, field, reason), field '(file)' or '(syntax)'.");
+  m.def("check_toml_text", &check_toml_text, py::arg("text"), py::arg("source") = "<string>",
+        "check_toml_text's bounds on TOML text (read_toml_file's, for a text): raises ConfigFileError(source, "
+        "'(syntax)', reason) naming the line and column.");
 
   // ---------------------------------------------------------------- the gains file
   const auto load = [](const std::string& path, bool require_every_field) {

@@ -80,7 +80,7 @@ std::string utf8_failure(const std::string& text) {
 /// kMaxTomlNesting deep or has a dotted key of more than kMaxTomlKeyParts
 /// parts. cpptoml parses (and frees) nesting by recursion: a deep document
 /// would overflow the stack. A scan that knows TOML's strings and comments,
-/// run before cpptoml; what it lets through is still cpptoml's to judge.
+/// run before the parser; what it lets through is still the parser's to judge.
 std::string nesting_failure(const std::string& text) {
   const std::size_t n = text.size();
   std::vector<char> open;  // '[' an array, '{' an inline table
@@ -188,6 +188,11 @@ std::string python_float(double x) {
   return s;
 }
 
+
+std::string text_failure(const std::string& text) {
+  std::string failure = utf8_failure(text);
+  return failure.empty() ? nesting_failure(text) : failure;
+}
 }  // namespace
 
 std::string format_float(double value) { return python_float(value); }
@@ -239,10 +244,8 @@ void Reader::fail(const std::string& field, const std::string& reason) const {
 }
 
 Table Reader::parse(const std::string& text) const {
-  const std::string not_utf8 = utf8_failure(text);
-  if (!not_utf8.empty()) fail("(syntax)", not_utf8);
-  const std::string too_deep = nesting_failure(text);
-  if (!too_deep.empty()) fail("(syntax)", too_deep);
+  const std::string failure = text_failure(text);
+  if (!failure.empty()) fail("(syntax)", failure);
   std::istringstream stream(text);
   try {
     cpptoml::parser parser(stream);
@@ -412,4 +415,18 @@ std::string read_text_file(const std::string& path, Thrower thrower, const char*
 }
 
 }  // namespace toml_schema
+
+void check_toml_text(const std::string& text, const std::string& source) {
+  const std::string failure = toml_schema::text_failure(text);
+  if (!failure.empty()) throw ConfigFileError(source, "(syntax)", failure);
+}
+
+std::string read_toml_file(const std::string& path, const std::string& what) {
+  const toml_schema::Thrower thrower = [](const std::string& file, const std::string& field,
+                                         const std::string& reason) { throw ConfigFileError(file, field, reason); };
+  const std::string text = toml_schema::read_text_file(path, thrower, what.c_str());
+  check_toml_text(text, path);
+  return text;
+}
+
 }  // namespace freewrist

@@ -27,6 +27,8 @@
 
 #include <Eigen/Core>
 
+#include "freewrist/config/toml_text.hpp"
+
 #ifndef CPPTOML_USE_MAP
 #define CPPTOML_USE_MAP  // sorted keys (only this header includes cpptoml.h)
 #endif
@@ -37,13 +39,6 @@ namespace toml_schema {
 
 using Node = std::shared_ptr<cpptoml::base>;
 using Table = std::shared_ptr<cpptoml::table>;
-
-/// How deep arrays and inline tables may nest, and how many parts a dotted key
-/// or table name may have: Reader::parse refuses more (field "(syntax)"), as it
-/// refuses a text that is not UTF-8, before cpptoml (which recurses) sees it.
-/// The shipped files nest 2 deep.
-inline constexpr int kMaxTomlNesting = 64;
-inline constexpr int kMaxTomlKeyParts = 64;
 
 /// Throws the error type of the document (file, field, reason).
 using Thrower = void (*)(const std::string& file, const std::string& field, const std::string& reason);
@@ -111,7 +106,8 @@ class Reader {
 
   [[noreturn]] void fail(const std::string& field, const std::string& reason) const;
 
-  /// Parses TOML text; a syntax error is (file, "(syntax)", message).
+  /// Parses TOML text; a syntax error is (file, "(syntax)", message), and so is
+/// a text that fails check_toml_text's bounds (config/toml_text.hpp).
   Table parse(const std::string& text) const;
 
   static std::string join(const std::string& path, const std::string& key) {

@@ -358,7 +358,9 @@ std::vector<std::string> scenario_names(const std::string& dir) {
 std::string resolve_scenario_file(const std::string& name_or_path, const std::vector<std::string>& search_dirs) {
   if (name_or_path.find('/') != std::string::npos || name_or_path.find('\\') != std::string::npos ||
       ends_with(name_or_path, ".toml")) {
-    if (!is_file(name_or_path)) throw ScenarioError(name_or_path, "(file)", "not found");
+    // What exists is the loader's to judge (a directory, a device: it says so).
+    struct stat st {};
+    if (::stat(name_or_path.c_str(), &st) != 0) throw ScenarioError(name_or_path, "(file)", "not found");
     return name_or_path;
   }
   std::vector<std::string> available;

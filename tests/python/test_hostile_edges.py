@@ -377,6 +377,40 @@ def test_freewrist_rt_refuses_a_deeply_nested_gains_file(tmp_path):
     assert "d.toml: (syntax): arrays and inline tables nested more than 64 deep" in out.stderr
 
 
+PYTHON_TOML_READERS = {  # what Python parses with tomllib: read through the C++ bounded reader
+    "read_raw": "import freewrist.scenarios as m\nread, Error = m.read_raw, m.ScenarioError",
+    "load_spec": "import freewrist.sweep.spec as m\nread, Error = m.load_spec, m.SpecError",
+}
+
+
+@pytest.mark.parametrize("reader", sorted(PYTHON_TOML_READERS))
+@pytest.mark.parametrize("name, data, reason", [
+    ("deep.toml", b"a = " + b"{b = " * 40000 + b"1" + b"}" * 40000, "(syntax): arrays and inline tables nested more"),
+    ("long_key.toml", b"a" + b".a" * 520000 + b" = 1\n", "(syntax): a dotted key or table name of more than 64"),
+    ("bytes.toml", b"name = 'x'\n\xff\n", "(syntax): not UTF-8 (a TOML file is): byte 0xff at line 2, column 1"),
+    ("", None, "(file): is a directory"),
+    ("/dev/zero", None, "(file): not a regular file"),
+    ("/etc/passwd\x00.toml", None, "(file): the path contains a NUL byte"),
+])
+def test_python_toml_readers_have_the_loaders_bounds(tmp_path, reader, name, data, reason):
+    # tomllib took minutes over the long dotted key (a hang), raised RecursionError on
+    # the deep one, UnicodeDecodeError on the byte, and read a directory or /dev/zero.
+    path = tmp_path / name if data is not None else (str(tmp_path) if not name else name)
+    if data is not None:
+        path.write_bytes(data)
+    out = run_python(PYTHON_TOML_READERS[reader] + f"\ntry:\n    read({str(path)!r})\n"
+                     "except Error as e:\n    print('refused:', e)\n", timeout=60)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith("refused: ") and reason in out.stdout, out.stdout
+
+
+def test_check_toml_text_names_line_and_column():
+    fw.check_toml_text("a = [[1], [2]]\n", "ok.toml")
+    with pytest.raises(fw.ConfigFileError, match=r"x.toml: \(syntax\): .* at line 2, column 69"):
+        fw.check_toml_text("a = 1\nb = " + "[" * (fw.MAX_TOML_NESTING + 1), "x.toml")
+    assert fw.read_toml_file(str(ROOT / "config" / "controller.toml")).startswith("#")
+
+
 # ---------------------------------------------------------------- the runner from Python
 
 def test_an_unwritable_log_is_exit_6(tmp_path):

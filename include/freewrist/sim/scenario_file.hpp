@@ -169,8 +169,9 @@ LoadedScenario load_scenario_text(const std::string& toml_text, const std::strin
 /// Reads a file (ScenarioError "(file)" when it cannot be read) and loads it.
 LoadedScenario load_scenario_file(const std::string& path, const ApolloModel& robot = ApolloModel{});
 
-/// A path (contains '/' or ends with ".toml"; it must exist) or the name of a
-/// built-in scenario looked up as <dir>/<name>.toml in search_dirs, in order.
+/// A path (contains '/' or ends with ".toml"; it must exist, and what it is the
+/// loader judges: a directory, a device) or the name of a built-in scenario
+/// looked up as <dir>/<name>.toml in search_dirs, in order.
 /// ScenarioError when nothing is found (the message lists what is available).
 std::string resolve_scenario_file(const std::string& name_or_path, const std::vector<std::string>& search_dirs);
 /// Names of the *.toml files of a folder, sorted.

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +35,7 @@ import numpy as np
 
 from .. import _core as core
 from .. import tissue as _tissue
+from ..toml_files import read_toml
 
 __all__ = ["Scenario", "PatientFrame", "ScenarioError", "available", "build", "load", "read_raw", "data_dir",
            "to_toml"]
@@ -153,12 +153,7 @@ def load(name_or_path, model: core.ApolloModel | None = None) -> Scenario:
 
 def read_raw(name_or_path) -> dict:
     """The scenario file as parsed TOML (not yet validated): to derive variants from (then build())."""
-    path = _resolve(name_or_path)
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(path, "(syntax)", str(e)) from None
+    return read_toml(_resolve(name_or_path), "scenario file", ScenarioError)
 
 
 def build(raw: dict, name, model: core.ApolloModel | None = None) -> Scenario:

@@ -15,11 +15,12 @@ import itertools
 import json
 import math
 import numbers
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from ..toml_files import read_toml
 
 #: The namespaces of a parameter name (``namespace.path``), see docs/sweep.md.
 NAMESPACES = ("scenario", "estimator", "controller", "protocol")
@@ -91,11 +92,7 @@ def _canonical_json(value) -> str:
 
 def load_spec(path) -> SweepSpec:
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        raise SpecError(path, "(syntax)", str(e)) from None
-    return parse_spec(raw, str(path))
+    return parse_spec(read_toml(path, "sweep spec", SpecError), str(path))
 
 
 def _int_list(source, name, value, minimum=None) -> list:
