@@ -49,6 +49,17 @@ bool Supervisor::state_is_finite() const noexcept {
          state_.tau_active.allFinite() && state_.q_passive.allFinite();
 }
 
+bool Supervisor::joints_within_range() const noexcept {
+  const ApolloModel& model = kinematics_.model();
+  for (int i = 0; i < kNumJoints; ++i) {
+    const double q = i < kNumActiveJoints ? state_.q_active(i) : state_.q_passive(i - kNumActiveJoints);
+    const JointLimits& limit = model.joint_limits[static_cast<std::size_t>(i)];
+    if (!(q >= limit.position_min_rad - kJointRangeMarginRad && q <= limit.position_max_rad + kJointRangeMarginRad))
+      return false;
+  }
+  return true;
+}
+
 void Supervisor::update_kinematics() noexcept {
   record_.q_active = state_.q_active;
   record_.q_passive = state_.q_passive;
@@ -74,7 +85,15 @@ CommandStatus Supervisor::enable(double t_s) noexcept {
       lifecycle_step(backend_, &JointBackend::configure) != HalStatus::kOk)
     return CommandStatus::kBackendError;
   if (lifecycle_step(backend_, &JointBackend::activate) != HalStatus::kOk) return CommandStatus::kBackendError;
-  if (backend_.read(t_s, state_) != HalStatus::kOk || !state_is_finite() || !start_frames()) {
+  if (backend_.read(t_s, state_) != HalStatus::kOk || !state_is_finite()) {
+    lifecycle_step(backend_, &JointBackend::deactivate);
+    return CommandStatus::kBackendError;
+  }
+  if (!joints_within_range()) {
+    lifecycle_step(backend_, &JointBackend::deactivate);
+    return CommandStatus::kRejectedJointOutOfRange;
+  }
+  if (!start_frames()) {
     lifecycle_step(backend_, &JointBackend::deactivate);
     return CommandStatus::kBackendError;
   }

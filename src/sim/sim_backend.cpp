@@ -275,7 +275,8 @@ bool SimBackend::do_read(double t_s, JointState& state) noexcept {
   has_previous_measure_ = true;
   state.tau_active = tau_applied_;
   state.brakes_engaged = brakes_engaged_;
-  return true;
+  // An encoder reports no infinity: a plant reset to 1e308 rad reads as a failed read, not an OK one.
+  return state.q_active.allFinite() && state.q_passive.allFinite() && state.qd_active.allFinite();
 }
 
 }  // namespace freewrist

@@ -56,6 +56,45 @@ TEST(SupervisorModes, TransitionTable) {
   EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kInactive);
 }
 
+TEST(SupervisorModes, EnableRefusesAJointReadingOutsideItsRange) {
+  const ApolloModel model;
+  const JointLimits& elbow = model.joint_limits[2];
+  const JointLimits& wrist = model.joint_limits[4];
+  const struct {
+    int joint;
+    double q;
+    CommandStatus expected;
+  } cases[] = {
+      {0, 10.0, CommandStatus::kRejectedJointOutOfRange},  // an encoder a turn off
+      {0, 1e308, CommandStatus::kRejectedJointOutOfRange},
+      {0, -1e308, CommandStatus::kRejectedJointOutOfRange},
+      {2, elbow.position_max_rad + 2.0 * kJointRangeMarginRad, CommandStatus::kRejectedJointOutOfRange},
+      {2, elbow.position_min_rad - 2.0 * kJointRangeMarginRad, CommandStatus::kRejectedJointOutOfRange},
+      {4, wrist.position_max_rad + 2.0 * kJointRangeMarginRad, CommandStatus::kRejectedJointOutOfRange},
+      {2, elbow.position_max_rad + 0.5 * kJointRangeMarginRad, CommandStatus::kAccepted},  // resting on its stop
+      {4, wrist.position_min_rad - 0.5 * kJointRangeMarginRad, CommandStatus::kAccepted},
+  };
+  for (const auto& c : cases) {
+    ScriptedBackend backend;
+    if (c.joint < kNumActiveJoints)
+      backend.scripted_state.q_active(c.joint) = c.q;
+    else
+      backend.scripted_state.q_passive(c.joint - kNumActiveJoints) = c.q;
+    Supervisor sup(backend, model, ControllerConfig{});
+    EXPECT_EQ(sup.enable(0.001), c.expected) << "joint " << c.joint << " at " << c.q;
+    if (c.expected == CommandStatus::kAccepted) {
+      EXPECT_EQ(sup.mode(), Mode::kLocked);
+      continue;
+    }
+    EXPECT_EQ(sup.mode(), Mode::kDisabled);
+    EXPECT_TRUE(backend.brakes_engaged());
+    EXPECT_EQ(backend.writes(), 0u);  // no torque, not even the preload
+    EXPECT_EQ(backend.lifecycle_state(), LifecycleState::kInactive);
+    EXPECT_EQ(sup.tick(0.002), TickStatus::kDisabled);
+  }
+  EXPECT_STREQ(to_string(CommandStatus::kRejectedJointOutOfRange), "rejected_joint_out_of_range");
+}
+
 struct FaultCase {
   const char* name;
   void (*inject)(ScriptedBackend&);

@@ -299,6 +299,21 @@ def run_api_case(fw, rng: np.random.Generator, tmp: Path) -> tuple[str, str]:
             b.reset(q)
             if not np.isfinite(b.true_q_active).all():
                 return "accepted_invalid", f"reset({q}) accepted"
+            # enable() trusts a reading only within the joint's range (+ the stop's margin)
+            b.configure()
+            b.activate()
+            read_status, reading = b.read(0.0)
+            b.deactivate()
+            model = fw.ApolloModel()
+            joints_read = np.concatenate([reading.q_active, reading.q_passive])
+            in_range = read_status == fw.HalStatus.OK and all(
+                lo - 0.01 <= qi <= hi + 0.01
+                for qi, lo, hi in zip(joints_read, model.joint_position_min, model.joint_position_max))
+            status = fw.Supervisor(b, fw.ApolloModel(), fw.ControllerConfig()).enable(0.0)
+            if (status == fw.CommandStatus.ACCEPTED) != in_range:
+                return ("accepted_invalid" if not in_range else "unclear"), f"reset {q}: enable {status.name}"
+            if not in_range:
+                return "refused", f"reset {q}: enable {status.name}"
             return "accepted", f"reset {q}"
     except (ValueError, TypeError) as error:  # ConfigError is a ValueError
         message = str(error)

@@ -411,6 +411,29 @@ def test_check_toml_text_names_line_and_column():
     assert fw.read_toml_file(str(ROOT / "config" / "controller.toml")).startswith("#")
 
 
+# The motorised joints (the passive wrist's angles follow the probe in the tissue,
+# whatever reset() says; the C++ test covers its range on a scripted backend).
+# 1e308 rad reads as infinity through the encoder's counts: a failed read.
+@pytest.mark.parametrize("joint, q, expected", [
+    (0, 10.0, "REJECTED_JOINT_OUT_OF_RANGE"), (1, -2.2, "REJECTED_JOINT_OUT_OF_RANGE"),
+    (2, -3.0, "REJECTED_JOINT_OUT_OF_RANGE"), (0, 1e308, "BACKEND_ERROR"), (1, -1e308, "BACKEND_ERROR")])
+def test_enable_refuses_a_joint_reading_outside_its_range(joint, q, expected):
+    backend = fw.SimBackend()
+    joints = np.array(fw.SimBackendConfig().initial_joints)
+    joints[joint] = q
+    backend.reset(joints)
+    supervisor = fw.Supervisor(backend, fw.ApolloModel(), fw.ControllerConfig())
+    assert supervisor.enable(0.0) == fw.CommandStatus.__members__[expected]  # was ACCEPTED, torque on
+    assert supervisor.mode == fw.Mode.DISABLED
+    assert backend.brakes_engaged
+    assert supervisor.tick(0.001) == fw.TickStatus.DISABLED
+    np.testing.assert_array_equal(backend.applied_torque, np.zeros(3))
+    if expected == "REJECTED_JOINT_OUT_OF_RANGE":  # the same plant, trusted readings: enabled
+        joints[joint] = fw.SimBackendConfig().initial_joints[joint]
+        backend.reset(joints)
+        assert supervisor.enable(0.002) == fw.CommandStatus.ACCEPTED
+
+
 # ---------------------------------------------------------------- the runner from Python
 
 def test_an_unwritable_log_is_exit_6(tmp_path):

@@ -65,6 +65,7 @@ enum class CommandStatus : int {
   kRejectedOutsideWorkspace = 6,
   kRejectedIllConditioned = 7,
   kRejectedStepTooLarge = 8,
+  kRejectedJointOutOfRange = 9,
 };
 
 inline constexpr NamedValue<CommandStatus> kCommandStatusNames[] = {
@@ -79,6 +80,8 @@ inline constexpr NamedValue<CommandStatus> kCommandStatusNames[] = {
     {CommandStatus::kRejectedIllConditioned, "rejected_ill_conditioned", "J is too ill-conditioned to invert safely"},
     {CommandStatus::kRejectedStepTooLarge, "rejected_step_too_large",
      "J^-1 would send W further than max_wrist_step_m"},
+    {CommandStatus::kRejectedJointOutOfRange, "rejected_joint_out_of_range",
+     "enable(): a joint reads outside its range (ApolloModel::joint_limits): the encoder is not trusted"},
 };
 
 enum class TickStatus : int {

@@ -37,6 +37,11 @@
 
 namespace freewrist {
 
+/// How far past a joint's limit enable() still trusts a reading: a joint
+/// resting on its mechanical stop reads a few mrad beyond the limit (the
+/// simulated stops: under 3 mrad on impact).
+inline constexpr double kJointRangeMarginRad = 0.01;
+
 class Supervisor {
  public:
   /// The backend must outlive the supervisor. Throws ConfigError.
@@ -46,7 +51,10 @@ class Supervisor {
   /// Configure and activate the backend, read the state, release the brakes
   /// with the motors preloaded with gravity, and enter LOCKED at the current W.
   /// A backend that fails or throws is kBackendError (brakes on, DISABLED):
-  /// safe to call from a noexcept loop.
+  /// safe to call from a noexcept loop. A joint reading outside the joint's
+  /// range (ApolloModel::joint_limits, widened by kJointRangeMarginRad) is
+  /// kRejectedJointOutOfRange, brakes on, DISABLED: an encoder a turn off (or
+  /// a wrong offset) is not trusted to drive torque.
   CommandStatus enable(double t_s) noexcept;
   /// Brakes on, zero torque, backend deactivated; mode DISABLED.
   CommandStatus disable() noexcept;
@@ -117,6 +125,7 @@ class Supervisor {
 
  private:
   bool state_is_finite() const noexcept;
+  bool joints_within_range() const noexcept;
   bool start_frames() noexcept;
   // the steps of tick()
   TickStatus tick_disabled(double t_s) noexcept;
