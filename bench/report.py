@@ -91,6 +91,7 @@ def python_figures(quick: bool) -> dict:
     out["py_wrist_position_ns"] = per_call_ns(lambda: kin.wrist_position(q3), n_calls)
     out["py_four_calls_ns"] = per_call_ns(
         lambda: (kin.wrist_position(q3), kin.tip_position(q6), kin.wrist_jacobian(q3), kin.gravity_torque(q3)), n_calls)
+    out["py_kinematics_call_ns"] = per_call_ns(lambda: kin.kinematics(q6), n_calls)
     tick = NumpyLockedTick(model, config, q3, kin.wrist_position(q3), kin.gravity_torque(q3))
     out["numpy_kinematics_ns"] = per_call_ns(lambda: tick.kinematics(q3, q6[3:]), n_calls // 4)
     try:
@@ -247,7 +248,10 @@ def build_table(c: dict, py: dict, sw: dict | None = None) -> Table:
     t.add("our bindings", py["py_four_calls_ns"], "ns", py["numpy_kinematics_ns"], "pure NumPy")
     if py.get("py_pin_four_calls_ns"):
         t.add("our bindings vs Pinocchio's", py["py_four_calls_ns"], "ns", py["py_pin_four_calls_ns"],
-              "Pinocchio (Python)")
+              "Pinocchio (Python, on the exported URDF)", "as fast as Pinocchio",
+              py["py_four_calls_ns"] <= py["py_pin_four_calls_ns"])
+    t.add("one combined Kinematics.kinematics(q) (W, T, J_W, g)", py["py_kinematics_call_ns"], "ns",
+          py["py_four_calls_ns"], "the four calls")
 
     t.section("estimators of J: one update (C++)")
     for key, label in [("Fixed", "fixed"), ("Alam", "ALAM"), ("AlamWindow20", "ALAM, 20-sample window"),
@@ -298,7 +302,8 @@ def build_table(c: dict, py: dict, sw: dict | None = None) -> Table:
     c_w = ns(pin["Ours_WristPosition"]) if pin else ns(core["BM_WristPosition"])
     t.add("one bound call (Kinematics.wrist_position) from Python", py["py_wrist_position_ns"], "ns", c_w,
           "the call in C++")
-    t.add("  overhead per call", py["py_wrist_position_ns"] - c_w, "ns")
+    overhead = py["py_wrist_position_ns"] - c_w
+    t.add("  overhead per call", overhead, "ns", None, "", "<= 400 ns", overhead <= 400)
     bro = est.get("BM_Update_Broyden")
     t.add("one bound BroydenEstimator.update() from Python", py["py_update_call_ns"], "ns",
           ns(bro) if bro else None, "the update in C++")

@@ -68,6 +68,7 @@ namespace {
 
 template <int N>
 Eigen::Matrix<double, N, 1> as_fixed_vector(const py::handle& value, const char* name) {
+  if (const double* data = exact_vector_data(value, N)) return Eigen::Map<const Eigen::Matrix<double, N, 1>>(data);
   const DoubleArray array = as_double_array(value, name);
   if (array.ndim() != 1 || array.shape(0) != N) {
     std::ostringstream os;

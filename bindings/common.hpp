@@ -18,6 +18,43 @@ namespace py = pybind11;
 
 using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
+/// The data of value when it already is a C-contiguous float64 ndarray of
+/// shape (n,) (the common case: no conversion, no copy), else nullptr. The
+/// fast path of the per-call conversions; anything else takes the checked
+/// path below, with its messages.
+inline const double* exact_vector_data(const py::handle& value, py::ssize_t n) {
+  if (!py::isinstance<py::array_t<double, py::array::c_style>>(value)) return nullptr;
+  const auto* proxy = py::detail::array_proxy(value.ptr());
+  if (proxy->nd != 1 || proxy->dimensions[0] != n) return nullptr;
+  return reinterpret_cast<const double*>(proxy->data);
+}
+
+/// A new float64 array of the given shape (C order) and its data, to fill:
+/// cheaper than returning an Eigen object (no heap copy, no capsule) or
+/// building a py::array (no shape vectors): one numpy call.
+inline py::array_t<double> new_array(std::initializer_list<py::ssize_t> shape, double*& data) {
+  const auto& api = py::detail::npy_api::get();
+  Py_intptr_t dims[4] = {0, 0, 0, 0};
+  int nd = 0;
+  for (const py::ssize_t n : shape) dims[nd++] = static_cast<Py_intptr_t>(n);
+  // PyArray_NewFromDescr steals the descriptor's reference.
+  PyObject* array = api.PyArray_NewFromDescr_(api.PyArray_Type_, api.PyArray_DescrFromType_(py::detail::npy_api::NPY_DOUBLE_),
+                                              nd, dims, nullptr, nullptr, 0, nullptr);
+  if (!array) throw py::error_already_set();
+  data = reinterpret_cast<double*>(py::detail::array_proxy(array)->data);
+  return py::reinterpret_steal<py::array_t<double>>(array);
+}
+
+template <int Rows, int Cols, int Options, int MaxRows, int MaxCols>
+py::array_t<double> to_array(const Eigen::Matrix<double, Rows, Cols, Options, MaxRows, MaxCols>& m) {
+  static_assert(Rows > 0 && Cols > 0, "fixed-size only");
+  double* data = nullptr;
+  py::array_t<double> out = Cols == 1 ? new_array({Rows}, data) : new_array({Rows, Cols}, data);
+  for (int i = 0; i < Rows; ++i)
+    for (int j = 0; j < Cols; ++j) data[i * Cols + j] = m(i, j);
+  return out;
+}
+
 /// Any array-like of floats as a C-contiguous double array; TypeError otherwise.
 DoubleArray as_double_array(const py::handle& value, const char* name);
 /// Shape of a converted array as "(a, b)".

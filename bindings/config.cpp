@@ -119,8 +119,7 @@ py::dict spec_dict(const ScenarioSpec& s) {
   }
   if (s.probe) {
     py::dict p;
-    p["mass_kg"] = s.probe->mass_kg;
-    p["com_from_wrist_m"] = s.probe->com_from_wrist_m;
+    p["weight_on_tissue"] = s.probe->weight_on_tissue;
     p["source"] = optional_string(s.probe->source);
     d["probe"] = p;
   } else {

@@ -1,6 +1,9 @@
 #include "common.hpp"
 
+#include <sstream>
+
 #include "freewrist/model/apollo_model.hpp"
+#include "freewrist/model/urdf.hpp"
 
 namespace freewrist {
 namespace bindings {
@@ -33,12 +36,40 @@ void bind_model(py::module_& m) {
   m.attr("NUM_PASSIVE_JOINTS") = kNumPassiveJoints;
   m.attr("NUM_JOINTS") = kNumJoints;
 
+  py::class_<LinkInertia> inertia(m, "LinkInertia", R"doc(
+Mass properties of one rigid body in its own frame: mass_kg, center_of_mass_m
+(3,) and inertia_about_com_kg_m2 (3, 3) about the centre of mass.
+ApolloModel.probe and ApolloModel.wrist_links[i] are views into the model:
+setting their fields changes the model.)doc");
+  inertia
+      .def(py::init([](double mass, const py::object& com, const py::object& I) {
+             LinkInertia link;
+             link.mass_kg = mass;
+             link.center_of_mass_m = as_vector3(com, "center_of_mass_m");
+             link.inertia_about_com_kg_m2 = as_matrix3(I, "inertia_about_com_kg_m2");
+             return link;
+           }),
+           py::arg("mass_kg") = 0.0, py::arg("center_of_mass_m") = Eigen::Vector3d::Zero().eval(),
+           py::arg("inertia_about_com_kg_m2") = Eigen::Matrix3d::Zero().eval())
+      .def_readwrite("mass_kg", &LinkInertia::mass_kg, "kg");
+  vector3_property(inertia, "center_of_mass_m", &LinkInertia::center_of_mass_m, "In the body's frame, m.");
+  inertia.def_property(
+      "inertia_about_com_kg_m2", [](const LinkInertia& l) { return Eigen::Matrix3d(l.inertia_about_com_kg_m2); },
+      [](LinkInertia& l, const py::object& v) { l.inertia_about_com_kg_m2 = as_matrix3(v, "inertia_about_com_kg_m2"); },
+      "About the centre of mass, in the body's frame, kg m^2.");
+  inertia.def("__repr__", [](const LinkInertia& l) {
+    std::ostringstream os;
+    os << "LinkInertia(mass_kg=" << l.mass_kg << ", center_of_mass_m=[" << l.center_of_mass_m.x() << ", "
+       << l.center_of_mass_m.y() << ", " << l.center_of_mass_m.z() << "])";
+    return os.str();
+  });
+
   py::class_<ApolloModel> cls(m, "ApolloModel", R"doc(
 The Apollo robot's description: modified-DH table, probe tip offset, link
 masses and inertias, joint limits, encoder resolutions, gravity.
 
-ApolloModel() is the default prototype (DESIGN.md section 2, docs/model.md).
-Keyword arguments override fields, e.g. ApolloModel(wrist_payload_mass=0.8);
+ApolloModel() is the default prototype (docs/model.md).
+Keyword arguments override fields, e.g. ApolloModel(probe=LinkInertia(0.3, [0, 0, 0.1], I));
 the result is validated and a bad value raises ConfigError naming the field.
 Units: metres, radians, kilograms, seconds; vectors in the robot base frame.
 )doc");
@@ -47,7 +78,8 @@ Units: metres, radians, kilograms, seconds; vectors in the robot base frame.
             for (const auto& item : overrides) {
               const std::string key = py::str(item.first);
               if (key.empty() || key[0] == '_' || !py::hasattr(model, key.c_str()) ||
-                  py::isinstance<py::function>(model.attr(key.c_str())) || key == "probe_length")
+                  py::isinstance<py::function>(model.attr(key.c_str())) || key == "probe_length" ||
+                  key == "passive_mass_kg" || key == "probe_center_of_mass_distance_m")
                 throw py::type_error("ApolloModel: unknown field '" + key + "'");
               model.attr(key.c_str()) = item.second;
             }
@@ -118,10 +150,47 @@ Units: metres, radians, kilograms, seconds; vectors in the robot base frame.
                 for (int c = 0; c < 3; ++c) mdl.links[i].inertia_about_com_kg_m2(r, c) = a.at(i, r, c);
           },
           "link_inertias[i]: inertia of link i+1 about its centre of mass, in its frame, kg m^2.")
+      .def_readwrite("probe", &ApolloModel::probe,
+                     "The probe (LinkInertia in frame 6; its centre of mass on the axis W -> T). A view: "
+                     "model.probe.mass_kg = 0.3 changes the model.")
       .def_property(
-          "wrist_payload_mass", [](const ApolloModel& mdl) { return mdl.wrist_payload_mass_kg; },
-          [](ApolloModel& mdl, double v) { mdl.wrist_payload_mass_kg = v; },
-          "Passive wrist + probe, lumped at W, kg.")
+          "wrist_links",
+          [](py::object self) {
+            ApolloModel& mdl = self.cast<ApolloModel&>();
+            py::tuple links(kNumPassiveJoints);
+            for (int i = 0; i < kNumPassiveJoints; ++i)
+              links[i] = py::cast(&mdl.wrist_links[static_cast<std::size_t>(i)],
+                                  py::return_value_policy::reference_internal, self);
+            return links;
+          },
+          [](ApolloModel& mdl, const py::sequence& links) {
+            if (links.size() != kNumPassiveJoints)
+              throw py::value_error("wrist_links: expected 3 LinkInertia, got " + std::to_string(links.size()));
+            for (int i = 0; i < kNumPassiveJoints; ++i)
+              mdl.wrist_links[static_cast<std::size_t>(i)] = links[static_cast<std::size_t>(i)].cast<LinkInertia>();
+          },
+          "Links 4..6 of the passive wrist (a tuple of LinkInertia views, each in its frame; centres of mass at W).")
+      .def_property_readonly("passive_mass_kg", &ApolloModel::passive_mass_kg,
+                             "Links 4-6 and the probe: the arm's point mass at W, kg.")
+      .def_property_readonly("probe_center_of_mass_distance_m", &ApolloModel::probe_center_of_mass_distance_m,
+                             "Distance from W of the probe's centre of mass along the probe, m.")
+      .def(
+          "to_urdf",
+          [](const ApolloModel& mdl, const std::string& robot_name, const std::string& hardware_plugin,
+             bool ros2_control, bool visuals) {
+            UrdfOptions options;
+            options.robot_name = robot_name;
+            options.hardware_plugin = hardware_plugin;
+            options.ros2_control = ros2_control;
+            options.visuals = visuals;
+            return to_urdf(mdl, options);
+          },
+          py::arg("robot_name") = "apollo", py::arg("hardware_plugin") = "mock_components/GenericSystem",
+          py::arg("ros2_control") = true, py::arg("visuals") = true,
+          R"doc(The model as a URDF document (str): links base_link, link1..link6 (DH frames),
+wrist_centre (W), probe, probe_tip (T); joints joint1..joint6 with limits and
+every body's inertial; a <ros2_control> block (joints 1-3: effort command,
+position/velocity/effort state; 4-6: position/velocity state). docs/model.md.)doc")
       .def_property(
           "encoder_counts_per_rev",
           [](const ApolloModel& mdl) { return Eigen::Map<const Vector6d>(mdl.encoder_counts_per_rev.data()); },
@@ -143,7 +212,7 @@ Units: metres, radians, kilograms, seconds; vectors in the robot base frame.
                                           "Motor torque limits, N m (6,); 0 for the passive joints.");
   cls.def("__repr__", [](const ApolloModel& mdl) {
     return "ApolloModel(probe_length=" + std::to_string(mdl.probe_length_m()) +
-           " m, wrist_payload_mass=" + std::to_string(mdl.wrist_payload_mass_kg) + " kg)";
+           " m, passive_mass_kg=" + std::to_string(mdl.passive_mass_kg()) + ")";
   });
 
   m.def("nominal_active_joints", &NominalPose::active_joints_rad,

@@ -263,7 +263,8 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
 
   py::class_<ProbeWeightConfig> weight(m, "ProbeWeightConfig", R"doc(
 The moment of the probe's weight about W: E = -m g . (s_c u). Its constant
-force at W is not counted (ApolloModel lumps the probe at W already).)doc");
+force at W is not counted (the arm's dynamics carry ApolloModel.passive_mass_kg
+at W). ProbeWeightConfig.of(model) takes the robot model's probe.)doc");
   weight
       .def(py::init([](double mass, double com_distance, const py::object& gravity, const std::string& name) {
              ProbeWeightConfig c;
@@ -276,6 +277,8 @@ force at W is not counted (ApolloModel lumps the probe at W already).)doc");
            }),
            py::arg("mass"), py::arg("com_distance"), py::arg("gravity") = Eigen::Vector3d(0.0, 0.0, -9.81),
            py::arg("name") = "probe_weight")
+      .def_static("of", &ProbeWeightConfig::of, py::arg("model"),
+                  "The weight of model.probe (its mass, its centre of mass along the probe) under model.gravity.")
       .def_readwrite("mass", &ProbeWeightConfig::mass_kg)
       .def_readwrite("com_distance", &ProbeWeightConfig::com_distance_m)
       .def_readwrite("name", &ProbeWeightConfig::name);

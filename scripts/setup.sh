@@ -18,6 +18,7 @@ DEBIAN_PACKAGES=(
   libeigen3-dev liborocos-kdl-dev libgtest-dev libbenchmark-dev libcpptoml-dev
   libcli11-dev nlohmann-json3-dev
   valgrind
+  liburdfdom-tools
   colcon python3-colcon-core python3-colcon-cmake python3-colcon-ros python3-colcon-test-result
   python3-colcon-library-path python3-colcon-package-selection python3-colcon-parallel-executor
 )

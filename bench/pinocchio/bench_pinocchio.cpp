@@ -58,7 +58,7 @@ struct PinocchioApollo {
                             pinocchio::SE3::Identity());
     }
     const pinocchio::SE3 to_wrist = dh_placement(m.dh[3]);
-    arm.appendBodyToJoint(parent, pinocchio::Inertia(m.wrist_payload_mass_kg, to_wrist.translation(),
+    arm.appendBodyToJoint(parent, pinocchio::Inertia(m.passive_mass_kg(), to_wrist.translation(),
                                                      Eigen::Matrix3d::Zero()),
                           pinocchio::SE3::Identity());
     wrist_frame = arm.addFrame(pinocchio::Frame("W", parent, to_wrist, pinocchio::OP_FRAME));

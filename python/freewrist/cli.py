@@ -16,6 +16,7 @@ COMMAND_MODULES = [
     "freewrist.stability",
     "freewrist.reliability",
     "freewrist.replay",
+    "freewrist.urdf",
     "freewrist.experiments.reconstruction",
     "freewrist.experiments.targeting",
     "freewrist.experiments.monte_carlo",

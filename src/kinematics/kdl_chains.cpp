@@ -33,17 +33,23 @@ KDL::Chain apollo_arm_chain(const ApolloModel& model) {
   const KDL::Frame to_wrist =
       KDL::Frame::DH_Craig1989(row4.a_prev_m, row4.alpha_prev_rad, row4.d_m, row4.theta_offset_rad);
   chain.addSegment(KDL::Segment("wrist_centre", KDL::Joint(KDL::Joint::Fixed), to_wrist,
-                                KDL::RigidBodyInertia(model.wrist_payload_mass_kg)));
+                                KDL::RigidBodyInertia(model.passive_mass_kg())));
   return chain;
 }
 
 KDL::Chain apollo_full_chain(const ApolloModel& model) {
   KDL::Chain chain;
-  for (int i = 0; i < kNumJoints; ++i)
-    chain.addSegment(dh_segment(model.dh[i], "joint" + std::to_string(i + 1), KDL::RigidBodyInertia::Zero()));
+  for (int i = 0; i < kNumJoints; ++i) {
+    const LinkInertia& link = i < kNumActiveJoints ? model.links[i] : model.wrist_links[i - kNumActiveJoints];
+    chain.addSegment(dh_segment(model.dh[i], "joint" + std::to_string(i + 1), to_kdl(link)));
+  }
+  // The probe: fixed to frame 6, its tip frame at T (KDL expresses a
+  // segment's inertia in its tip frame: the centre of mass relative to T).
   const Eigen::Vector3d& tip = model.probe_tip_in_frame6_m;
+  LinkInertia probe = model.probe;
+  probe.center_of_mass_m -= tip;
   chain.addSegment(KDL::Segment("probe_tip", KDL::Joint(KDL::Joint::Fixed),
-                                KDL::Frame(KDL::Vector(tip.x(), tip.y(), tip.z()))));
+                                KDL::Frame(KDL::Vector(tip.x(), tip.y(), tip.z())), to_kdl(probe)));
   return chain;
 }
 

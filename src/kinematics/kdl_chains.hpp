@@ -10,9 +10,11 @@
 
 namespace freewrist {
 
-/// Joints 1-3, then a fixed segment to W carrying the wrist payload (link inertias included).
+/// Joints 1-3 with their links' inertias, then a fixed segment to W carrying
+/// the passive mass (ApolloModel::passive_mass_kg: wrist links and probe).
 KDL::Chain apollo_arm_chain(const ApolloModel& model);
-/// Joints 1-6 (no inertias), then a fixed segment to the probe tip.
+/// Joints 1-6 with their links' inertias (wrist_links for 4-6), then a fixed
+/// segment to the probe tip carrying the probe's.
 KDL::Chain apollo_full_chain(const ApolloModel& model);
 
 }  // namespace freewrist

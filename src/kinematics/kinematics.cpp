@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Cholesky>
 #include <kdl/frames.hpp>
 #include <kdl/segment.hpp>
 
@@ -67,9 +68,19 @@ Kinematics::Kinematics(const ApolloModel& model) : model_(validated(model)) {
     const LinkInertia& link = model_.links[static_cast<std::size_t>(i)];
     bodies_[static_cast<std::size_t>(i)] = Body{i, link.mass_kg, link.center_of_mass_m, link.inertia_about_com_kg_m2};
   }
-  // The wrist payload: a point mass at W, carried by link 3.
+  // The passive wrist and the probe: a point mass at W, carried by link 3 (the
+  // passive wrist passes only a force to the arm).
   bodies_[kNumActiveJoints] =
-      Body{kNumActiveJoints - 1, model_.wrist_payload_mass_kg, wrist_placement_.p, Eigen::Matrix3d::Zero()};
+      Body{kNumActiveJoints - 1, model_.passive_mass_kg(), wrist_placement_.p, Eigen::Matrix3d::Zero()};
+  // The whole chain's rigid bodies, each on its joint (the probe on joint 6).
+  for (int i = 0; i < kNumJoints; ++i) {
+    const LinkInertia& link =
+        i < kNumActiveJoints ? model_.links[static_cast<std::size_t>(i)]
+                             : model_.wrist_links[static_cast<std::size_t>(i - kNumActiveJoints)];
+    chain_bodies_[static_cast<std::size_t>(i)] = Body{i, link.mass_kg, link.center_of_mass_m, link.inertia_about_com_kg_m2};
+  }
+  chain_bodies_[kNumJoints] = Body{kNumJoints - 1, model_.probe.mass_kg, model_.probe.center_of_mass_m,
+                                   model_.probe.inertia_about_com_kg_m2};
   for (std::size_t i = 0; i < R_.size(); ++i) {
     R_[i].setIdentity();
     o_[i].setZero();
@@ -286,6 +297,53 @@ void Kinematics::dynamics(const Eigen::Vector3d& q_active, const Eigen::Vector3d
   out.bias_torque = newton_euler(qd_active, -model_.gravity_in_base_m_s2);
   out.wrist_jacobian = jacobian_at_wrist();
   out.O_W = O_W_;
+}
+
+Vector6d Kinematics::chain_gravity_torque(const Vector6d& q) {
+  full_frames(q, kNumJoints);
+  // tau_j = z_j . ((S_j - M_j o_j) x (-g)): M_j, S_j the mass and first moment
+  // of every body joint j carries.
+  const Eigen::Vector3d minus_g = -model_.gravity_in_base_m_s2;
+  Vector6d tau;
+  double mass = 0.0;
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+  for (int i = kNumJoints - 1; i >= 0; --i) {
+    const auto k = static_cast<std::size_t>(i);
+    for (const Body& body : chain_bodies_) {
+      if (body.joint != i) continue;
+      mass += body.mass_kg;
+      moment += body.mass_kg * (o_[k] + R_[k] * body.com);
+    }
+    tau(i) = R_[k].col(2).dot((moment - mass * o_[k]).cross(minus_g));
+  }
+  return tau;
+}
+
+Matrix6d Kinematics::chain_mass_matrix(const Vector6d& q) {
+  full_frames(q, kNumJoints);
+  // M = sum over bodies of m Jv^T Jv + Jw^T I Jw (Jv, Jw: the body's COM Jacobians).
+  Matrix6d M = Matrix6d::Zero();
+  for (const Body& body : chain_bodies_) {
+    const auto j = static_cast<std::size_t>(body.joint);
+    const Eigen::Vector3d com = o_[j] + R_[j] * body.com;
+    const Eigen::Matrix3d inertia = R_[j] * body.inertia_about_com * R_[j].transpose();
+    Eigen::Matrix<double, 3, kNumJoints> Jv = Eigen::Matrix<double, 3, kNumJoints>::Zero(), Jw = Jv;
+    for (int i = 0; i <= body.joint; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      Jw.col(i) = R_[k].col(2);
+      Jv.col(i) = Jw.col(i).cross(com - o_[k]);
+    }
+    M.noalias() += body.mass_kg * (Jv.transpose() * Jv);
+    M.noalias() += Jw.transpose() * inertia * Jw;
+  }
+  return 0.5 * (M + M.transpose());
+}
+
+Eigen::Vector3d Kinematics::forward_dynamics(const Eigen::Vector3d& q_active, const Eigen::Vector3d& qd_active,
+                                             const Eigen::Vector3d& tau, const Eigen::Vector3d& O_force_at_W) noexcept {
+  ArmDynamics d;
+  dynamics(q_active, qd_active, d);
+  return d.mass_matrix.llt().solve(tau + d.wrist_jacobian.transpose() * O_force_at_W - d.bias_torque);
 }
 
 WristIkStatus Kinematics::passive_angles_for_axis(const Eigen::Vector3d& q_active, const Eigen::Vector3d& O_axis,

@@ -25,6 +25,16 @@ LinkInertia rod(double mass, const Eigen::Vector3d& com, int axis, double length
   return link;
 }
 
+// A thin ring of mass m and radius r centred at the frame's origin, its
+// symmetry axis along the given axis: m r^2 about it, m r^2 / 2 across.
+LinkInertia ring(double mass, int axis, double radius) {
+  LinkInertia link;
+  link.mass_kg = mass;
+  link.inertia_about_com_kg_m2 = Eigen::Vector3d::Constant(0.5 * mass * radius * radius).asDiagonal();
+  link.inertia_about_com_kg_m2(axis, axis) = mass * radius * radius;
+  return link;
+}
+
 [[noreturn]] void fail(const std::string& field, const std::string& reason) {
   throw ConfigError("ApolloModel." + field + ": " + reason);
 }
@@ -60,6 +70,28 @@ std::string indexed(const char* name, int i, const char* member) {
   return os.str();
 }
 
+// prefix: "links[0]." etc.
+void validate_body(const LinkInertia& link, const std::string& prefix) {
+  require_finite(link.mass_kg, prefix + "mass_kg");
+  if (link.mass_kg < 0.0) fail(prefix + "mass_kg", "must be >= 0");
+  require_within(link.mass_kg, kMaxMassKg, prefix + "mass_kg", "kg");
+  require_finite(link.center_of_mass_m, prefix + "center_of_mass_m");
+  if (link.center_of_mass_m.cwiseAbs().maxCoeff() > kMaxLengthM)
+    fail(prefix + "center_of_mass_m", "must be within 10 m of its frame");
+  const Eigen::Matrix3d& inertia = link.inertia_about_com_kg_m2;
+  const std::string field = prefix + "inertia_about_com_kg_m2";
+  require_finite(inertia, field);
+  if (inertia.cwiseAbs().maxCoeff() > kMaxInertiaKgM2) fail(field, "entries must be within 1000 kg m^2");
+  if ((inertia - inertia.transpose()).cwiseAbs().maxCoeff() > 1e-12) fail(field, "must be symmetric");
+  // Physical consistency: positive semi-definite principal moments that obey the
+  // triangle inequality (I1 + I2 >= I3).
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(inertia, Eigen::EigenvaluesOnly);
+  const Eigen::Vector3d moments = eig.eigenvalues();
+  if (moments.minCoeff() < -1e-12) fail(field, "must be positive semi-definite");
+  if (moments(0) + moments(1) < moments(2) - 1e-12)
+    fail(field, "principal moments violate the triangle inequality I1 + I2 >= I3");
+}
+
 }  // namespace
 
 ApolloModel::ApolloModel() {
@@ -83,7 +115,17 @@ ApolloModel::ApolloModel() {
       rod(1.2, Eigen::Vector3d(0.125, 0.0, 0.0), 0, 0.25, 0.03),
       rod(0.8, Eigen::Vector3d(0.0, -0.15, 0.0), 1, 0.30, 0.025),
   }};
-  wrist_payload_mass_kg = 0.6;  // passive wrist ~0.35 kg + endocavity probe ~0.25 kg
+  // The passive wrist (0.35 kg): two gimbal rings and the probe clamp, each
+  // centred on W. Link 4: the outer ring (r = 4 cm) about x4; link 5: the inner
+  // ring (r = 3 cm) about x5; link 6: the clamp, a short cylinder along z6.
+  wrist_links = {{
+      ring(0.15, 0, 0.04),
+      ring(0.12, 0, 0.03),
+      rod(0.08, Eigen::Vector3d::Zero(), 2, 0.06, 0.02),
+  }};
+  // The endocavity probe (0.25 kg, 0.30 m long with its handle, r = 1.5 cm):
+  // its centre of mass sits towards the handle, 0.08 m from W along z6.
+  probe = rod(0.25, Eigen::Vector3d(0.0, 0.0, 0.08), 2, 0.30, 0.015);
 
   // Position limits leave the nominal pose >= 60 deg from every stop.
   joint_limits = {{
@@ -126,32 +168,27 @@ void ApolloModel::validate() const {
   if (probe_tip_in_frame6_m.norm() > kMaxProbeLengthM)
     fail("probe_tip_in_frame6_m", "the probe tip must be within 2 m of W");
 
-  for (int i = 0; i < kNumActiveJoints; ++i) {
-    const LinkInertia& link = links[i];
-    require_finite(link.mass_kg, indexed("links", i, "mass_kg"));
-    if (link.mass_kg < 0.0) fail(indexed("links", i, "mass_kg"), "must be >= 0");
-    require_within(link.mass_kg, kMaxMassKg, indexed("links", i, "mass_kg"), "kg");
-    require_finite(link.center_of_mass_m, indexed("links", i, "center_of_mass_m"));
-    if (link.center_of_mass_m.cwiseAbs().maxCoeff() > kMaxLengthM)
-      fail(indexed("links", i, "center_of_mass_m"), "must be within 10 m of its frame");
-    const Eigen::Matrix3d& inertia = link.inertia_about_com_kg_m2;
-    const std::string field = indexed("links", i, "inertia_about_com_kg_m2");
-    require_finite(inertia, field);
-    if (inertia.cwiseAbs().maxCoeff() > kMaxInertiaKgM2) fail(field, "entries must be within 1000 kg m^2");
-    if ((inertia - inertia.transpose()).cwiseAbs().maxCoeff() > 1e-12)
-      fail(field, "must be symmetric");
-    // Physical consistency: positive semi-definite principal moments that obey the
-    // triangle inequality (I1 + I2 >= I3).
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(inertia, Eigen::EigenvaluesOnly);
-    const Eigen::Vector3d moments = eig.eigenvalues();
-    if (moments.minCoeff() < -1e-12) fail(field, "must be positive semi-definite");
-    if (moments(0) + moments(1) < moments(2) - 1e-12)
-      fail(field, "principal moments violate the triangle inequality I1 + I2 >= I3");
+  for (int i = 0; i < kNumActiveJoints; ++i) validate_body(links[i], indexed("links", i, ""));
+  for (int i = 0; i < kNumPassiveJoints; ++i) {
+    const std::string name = indexed("wrist_links", i, "");
+    validate_body(wrist_links[i], name);
+    if (wrist_links[i].center_of_mass_m.norm() > 1e-9)
+      fail(name + "center_of_mass_m",
+           "must be at W (0, 0, 0): the gimbal is balanced, so that only the probe's weight has a moment about W");
   }
-  require_finite(wrist_payload_mass_kg, "wrist_payload_mass_kg");
-  if (wrist_payload_mass_kg < 0.0) fail("wrist_payload_mass_kg", "must be >= 0");
-  require_within(wrist_payload_mass_kg, kMaxMassKg, "wrist_payload_mass_kg", "kg");
-
+  validate_body(probe, "probe.");
+  {
+    // The tissue carries the probe's weight moment about W as m g . (s_c u):
+    // that is exact only when the centre of mass is on the axis u.
+    const Eigen::Vector3d axis = probe_tip_in_frame6_m.normalized();
+    const Eigen::Vector3d c = probe.center_of_mass_m;
+    const double off_axis = (c - c.dot(axis) * axis).norm();
+    if (off_axis > 1e-9) {
+      std::ostringstream os;
+      os << "must lie on the probe axis W -> T (probe_tip_in_frame6_m); it is " << off_axis * 1e3 << " mm off it";
+      fail("probe.center_of_mass_m", os.str());
+    }
+  }
   for (int i = 0; i < kNumJoints; ++i) {
     const JointLimits& lim = joint_limits[i];
     require_finite(lim.position_min_rad, indexed("joint_limits", i, "position_min_rad"));
@@ -182,6 +219,16 @@ void ApolloModel::validate() const {
   require_finite(gravity_in_base_m_s2, "gravity_in_base_m_s2");
   if (gravity_in_base_m_s2.norm() > 30.0)
     fail("gravity_in_base_m_s2", "norm must be <= 30 m/s^2 (check the units)");
+}
+
+double ApolloModel::passive_mass_kg() const {
+  double mass = probe.mass_kg;
+  for (const LinkInertia& link : wrist_links) mass += link.mass_kg;
+  return mass;
+}
+
+double ApolloModel::probe_center_of_mass_distance_m() const {
+  return probe.center_of_mass_m.dot(probe_tip_in_frame6_m.normalized());
 }
 
 double ApolloModel::encoder_resolution_rad(int joint_index) const {

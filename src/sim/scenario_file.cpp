@@ -86,10 +86,16 @@ ScenarioSpec read_spec(const Reader& r, const Table& root) {
     f.offset_m = *r.vector3(t, "frame", "offset_m", false, Eigen::Vector3d::Zero());
     s.frame = f;
   }
-  if (const Table t = r.sub_table(top, "", "probe", false, {"mass_kg", "com_from_wrist_m", "source"})) {
+  if (const auto probe = top->get_table("probe")) {
+    // The probe's mass properties are the robot model's (ApolloModel::probe): one copy.
+    for (const char* key : {"mass_kg", "com_from_wrist_m"})
+      if (probe->contains(key))
+        r.fail(std::string("probe.") + key,
+               "the probe's mass properties are the robot model's (ApolloModel.probe, docs/model.md): remove this key");
+  }
+  if (const Table t = r.sub_table(top, "", "probe", false, {"weight_on_tissue", "source"})) {
     ScenarioSpec::Probe p;
-    p.mass_kg = r.value(t, "probe", "mass_kg", Num::req().at_least(0.0));
-    p.com_from_wrist_m = r.value(t, "probe", "com_from_wrist_m", Num::req().at_least(0.0));
+    p.weight_on_tissue = *r.string(t, "probe", "weight_on_tissue", false, std::string("moment"), {"moment", "none"});
     p.source = r.string(t, "probe", "source", false);
     s.probe = p;
   }
@@ -295,12 +301,9 @@ LoadedScenario build_scenario(const ScenarioSpec& spec, const std::string& sourc
       fail("point_contact[" + std::to_string(i) + "]", error);
     }
   }
-  if (spec.probe && spec.probe->mass_kg > 0.0) {
+  if (spec.probe && spec.probe->weight_on_tissue == "moment" && robot.probe.mass_kg > 0.0) {
     try {
-      ProbeWeightConfig weight;
-      weight.mass_kg = spec.probe->mass_kg;
-      weight.com_distance_m = spec.probe->com_from_wrist_m;
-      weight.gravity_m_s2 = robot.gravity_in_base_m_s2;
+      const ProbeWeightConfig weight = ProbeWeightConfig::of(robot);
       out.elements.emplace_back(weight.name, env->add_probe_weight(weight));
     } catch (const ConfigError& error) {
       fail("probe", error);

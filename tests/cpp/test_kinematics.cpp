@@ -111,7 +111,7 @@ double potential_energy(const ApolloModel& m, const Eigen::Vector3d& q_active) {
     const Eigen::Vector4d com = frames[i + 1] * m.links[i].center_of_mass_m.homogeneous();
     v -= m.links[i].mass_kg * m.gravity_in_base_m_s2.dot(com.head<3>());
   }
-  v -= m.wrist_payload_mass_kg * m.gravity_in_base_m_s2.dot(frames[4].block<3, 1>(0, 3));
+  v -= m.passive_mass_kg() * m.gravity_in_base_m_s2.dot(frames[4].block<3, 1>(0, 3));
   return v;
 }
 
@@ -152,7 +152,7 @@ Eigen::Matrix3d reference_mass_matrix(const ApolloModel& m, const Eigen::Vector3
       Jv.col(j) = (com_of(q_active + dq, link) - com_of(q_active - dq, link)) / (2 * h);
       if (link < 3 && j <= link) Jw.col(j) = frames[j + 1].block<3, 1>(0, 2);  // joint j axis = z_{j+1}
     }
-    const double mass = link < 3 ? m.links[link].mass_kg : m.wrist_payload_mass_kg;
+    const double mass = link < 3 ? m.links[link].mass_kg : m.passive_mass_kg();
     M += mass * Jv.transpose() * Jv;
     if (link < 3) {
       const Eigen::Matrix3d R = frames[link + 1].block<3, 3>(0, 0);
@@ -240,7 +240,7 @@ TEST_F(KinematicsTest, CopiedKinematicsOwnsItsChain) {
 
 TEST(KinematicsConstruction, RejectsInvalidModel) {
   ApolloModel model;
-  model.wrist_payload_mass_kg = -1.0;
+  model.probe.mass_kg = -1.0;
   EXPECT_THROW(Kinematics{model}, ConfigError);
 }
 

@@ -51,7 +51,15 @@ TEST(ApolloModel, RejectsNonFiniteNegativeAndInconsistentFields) {
   expect_rejected(
       [](ApolloModel& m) { m.links[0].inertia_about_com_kg_m2 = Eigen::Vector3d(1.0, 1.0, 5.0).asDiagonal(); },
       "triangle inequality");
-  expect_rejected([](ApolloModel& m) { m.wrist_payload_mass_kg = -0.1; }, "wrist_payload_mass_kg");
+  expect_rejected([](ApolloModel& m) { m.probe.mass_kg = -0.1; }, "probe.mass_kg");
+  expect_rejected([](ApolloModel& m) { m.wrist_links[1].mass_kg = kNaN; }, "wrist_links[1].mass_kg");
+  expect_rejected([](ApolloModel& m) { m.wrist_links[2].inertia_about_com_kg_m2(1, 1) = -1.0; },
+                  "wrist_links[2].inertia_about_com_kg_m2");
+  expect_rejected([](ApolloModel& m) { m.wrist_links[0].center_of_mass_m.x() = 0.01; },
+                  "wrist_links[0].center_of_mass_m");
+  expect_rejected([](ApolloModel& m) { m.probe.center_of_mass_m.x() = 0.002; }, "probe.center_of_mass_m");
+  expect_rejected([](ApolloModel& m) { m.probe_tip_in_frame6_m = Eigen::Vector3d(0.01, 0.0, 0.3); },
+                  "probe.center_of_mass_m");
   expect_rejected([](ApolloModel& m) { m.joint_limits[1].position_min_rad = 3.0; }, "joint_limits[1].position_min_rad");
   expect_rejected([](ApolloModel& m) { m.joint_limits[0].velocity_max_rad_s = 0.0; },
                   "joint_limits[0].velocity_max_rad_s");

@@ -25,11 +25,13 @@ struct KdlReference {
         arm_fk(arm),
         full_fk(full),
         jacobian(arm),
-        dynamics(arm, KDL::Vector(gravity.x(), gravity.y(), gravity.z())) {}
+        dynamics(arm, KDL::Vector(gravity.x(), gravity.y(), gravity.z())),
+        full_dynamics(full, KDL::Vector(gravity.x(), gravity.y(), gravity.z())) {}
   KDL::Chain arm, full;  // before the solvers: they keep a reference to their chain
   KDL::ChainFkSolverPos_recursive arm_fk, full_fk;
   KDL::ChainJntToJacSolver jacobian;
   KDL::ChainDynParam dynamics;
+  KDL::ChainDynParam full_dynamics;  // the whole chain, every body with its own inertia
 };
 
 KDL::JntArray joints(const Eigen::VectorXd& q) {
@@ -44,11 +46,13 @@ TEST_P(DynamicsAgainstKdl, EveryQuantityMatchesKdlsSolvers) {
   ApolloModel model;
   if (GetParam() == 1) {
     // Another plausible robot: heavier payload, offsets, tilted gravity, a longer probe.
-    model.wrist_payload_mass_kg = 1.1;
+    model.probe.mass_kg = 0.75;  // a heavier probe: 1.1 kg passive
+    model.wrist_links[0].center_of_mass_m.setZero();
     model.dh[1].theta_offset_rad = 0.3;
     model.dh[2].d_m = 0.02;
     model.links[1].center_of_mass_m = Eigen::Vector3d(0.1, 0.01, -0.02);
     model.probe_tip_in_frame6_m = Eigen::Vector3d(0.01, 0.0, 0.3);
+    model.probe.center_of_mass_m = 0.4 * model.probe_tip_in_frame6_m;  // on the new axis
     model.gravity_in_base_m_s2 = Eigen::Vector3d(0.5, -0.3, -9.8);
   }
   Kinematics kin(model);
@@ -89,6 +93,14 @@ TEST_P(DynamicsAgainstKdl, EveryQuantityMatchesKdlsSolvers) {
     const Eigen::Matrix3d M_ours = kin.mass_matrix(qa);
     EXPECT_LT((M_ours - M.data).cwiseAbs().maxCoeff(), 1e-14);
     EXPECT_EQ(M_ours, M_ours.transpose());
+
+    // The whole chain (links 4-6 and the probe with their own inertias).
+    KDL::JntArray g6(6);
+    ref.full_dynamics.JntToGravity(q_full, g6);
+    KDL::JntSpaceInertiaMatrix M6(6);
+    ref.full_dynamics.JntToMass(q_full, M6);
+    EXPECT_LT((kin.chain_gravity_torque(q) - g6.data).cwiseAbs().maxCoeff(), 1e-13);
+    EXPECT_LT((kin.chain_mass_matrix(q) - M6.data).cwiseAbs().maxCoeff(), 1e-14);
 
     // The combined call equals the separate ones.
     ArmDynamics d;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <fstream>
 #include <iterator>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -90,6 +91,31 @@ TEST(ScenarioFile, VaginaElementsAreNamedPlacedAndAnisotropic) {
   EXPECT_DOUBLE_EQ(s.spec.workspace->tip_mobility_radius_m, 0.01);
 }
 
+// One mass model: the tissue's probe weight is the robot model's probe, whatever it is.
+TEST(ScenarioFile, ProbeWeightIsTheRobotModelsProbe) {
+  ApolloModel robot;
+  robot.probe.mass_kg = 0.4;
+  robot.probe.center_of_mass_m = Eigen::Vector3d(0.0, 0.0, 0.11);
+  robot.gravity_in_base_m_s2 = Eigen::Vector3d(0.2, 0.0, -9.8);
+  const LoadedScenario s = load_scenario_file(kDataDir + "/vagina.toml", robot);
+  ASSERT_EQ(s.elements[3].first, "probe_weight");
+  const auto& weight = dynamic_cast<const ProbeWeightElement&>(*s.elements[3].second);
+  EXPECT_EQ(weight.config().mass_kg, 0.4);
+  EXPECT_DOUBLE_EQ(weight.config().com_distance_m, 0.11);
+  EXPECT_EQ(weight.config().gravity_m_s2, robot.gravity_in_base_m_s2);
+  // weight_on_tissue = "none": no element.
+  const std::string none = ::testing::TempDir() + "/probe_none.toml";
+  {
+    std::ifstream in(kDataDir + "/vagina.toml");
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string t = text.str();
+    t.replace(t.find("weight_on_tissue = \"moment\""), 27, "weight_on_tissue = \"none\"");
+    std::ofstream(none) << t;
+  }
+  EXPECT_EQ(load_scenario_file(none, robot).elements.size(), 3u);
+}
+
 TEST(ScenarioFile, TrocarIsTheExactLeverArmForALongerProbe) {
   ApolloModel robot;
   robot.probe_tip_in_frame6_m = Eigen::Vector3d(0.0, 0.0, 0.3);
@@ -150,10 +176,12 @@ std::vector<BadCase> bad_cases() {
        "positive semi-definite"},
       {g + "\n[ring.creep]\ntime_constant_s = 30.0\nfraction = 1.5\n", "ring[0].creep.fraction", "must be <= 1 (got 1.5)"},
       {replaced(g, "name = \"cervix\"", "name = \"introitus\""), "point_contact[0].name", "duplicate element name 'introitus'"},
-      {g + "\n[probe]\nmass_kg = 0.25\n", "probe.com_from_wrist_m", "missing"},
-      {g + "\n[probe]\nmass_kg = \"heavy\"\ncom_from_wrist_m = 0.1\n", "probe.mass_kg", "must be a number (got 'heavy')"},
-      {g + "\n[probe]\nmass_kg = true\ncom_from_wrist_m = 0.1\n", "probe.mass_kg", "must be a number (got True)"},
-      {g + "\n[probe]\nmass_kg = 0.25\ncom_from_wrist_m = 0.4\n", "probe", "probe length"},
+      {g + "\n[probe]\nmass_kg = 0.25\n", "probe.mass_kg", "the probe's mass properties are the robot model's"},
+      {g + "\n[probe]\ncom_from_wrist_m = 0.1\n", "probe.com_from_wrist_m", "ApolloModel.probe"},
+      {g + "\n[probe]\nweight_on_tissue = \"all\"\n", "probe.weight_on_tissue",
+       "must be one of 'moment', 'none' (got 'all')"},
+      {g + "\n[probe]\nweight_on_tissue = true\n", "probe.weight_on_tissue", "must be a string"},
+      {g + "\n[probe]\nweight = 0.25\n", "probe.weight", "unknown key"},
       {g + "\n[solver]\nmax_iterations = 2.5\n", "solver.max_iterations", "must be an integer (got 2.5)"},
       {g + "\n[solver]\nmax_step_rad = inf\n", "solver.max_step_rad", "must be finite"},
       {replaced(g, "description = \"a test canal\"", "description = \"x\"\nmodel = \"jelly\""), "scenario.model",

@@ -275,7 +275,9 @@ TEST_F(SupervisorOnSim, FreeNeitherFallsNorDriftsAndYieldsToASmallPush) {
 // holds, a larger one drifts (why a real system identifies its payload).
 double free_drift_with_payload_error(double factor) {
   SimBackendConfig plant;
-  plant.plant_model.wrist_payload_mass_kg *= factor;
+  // The whole passive mass scaled (links 4-6 and the probe).
+  plant.plant_model.probe.mass_kg *= factor;
+  for (LinkInertia& link : plant.plant_model.wrist_links) link.mass_kg *= factor;
   SimSession mismatched(plant, ApolloModel{}, ControllerConfig{});
   EXPECT_EQ(mismatched.enable(), CommandStatus::kAccepted);
   mismatched.supervisor().request_mode(Mode::kFree);

@@ -31,7 +31,7 @@ class NumpyLockedTick:
         self.tip = np.array(model.probe_tip_in_frame6)
         self.masses = np.array(model.link_masses)
         self.coms = np.array(model.link_centers_of_mass)
-        self.payload = model.wrist_payload_mass
+        self.payload = model.passive_mass_kg
         self.gravity = np.array(model.gravity)
         self.tau_max = np.array(model.joint_torque_max[:3]) * config.torque_limit_scale
         self.rate_max = np.array(config.torque_rate_limit)

@@ -20,9 +20,11 @@ def record(ns=None, **counters):
 PY = {
     "numpy_tick_median_ns": 300e3, "py_four_calls_ns": 2000.0, "numpy_kinematics_ns": 250e3,
     "py_pin_four_calls_ns": 2500.0, "py_reconstruct_samples_per_s": 9e6, "numpy_reconstruct_samples_per_s": 2e4,
-    "py_update_call_ns": 800.0, "py_wrist_position_ns": 500.0, "batch_tip_positions_ns": 120.0,
-    "loop_tip_position_ns": 800.0,
+    "py_update_call_ns": 800.0, "py_wrist_position_ns": 400.0, "batch_tip_positions_ns": 120.0,
+    "loop_tip_position_ns": 800.0, "py_kinematics_call_ns": 900.0,
 }
+# Bindings slower than Pinocchio's, and 9.5 us of overhead on a 5 us call.
+PY_SLOW = dict(PY, py_four_calls_ns=3000.0, py_wrist_position_ns=14500.0)
 
 
 def cpp(fast: bool):
@@ -47,9 +49,10 @@ def cpp(fast: bool):
 def test_every_target_is_judged_on_its_figure():
     fast = report.build_table(cpp(True), PY).as_json()
     judged = {r["what"]: r["met"] for r in fast if r["met"] is not None}
-    assert len(judged) == 6 and all(judged.values())
-    slow = report.build_table(cpp(False), PY).as_json()
-    assert [r["met"] for r in slow if r["met"] is not None] == [False] * 6
+    assert len(judged) == 8 and all(judged.values())
+    assert judged["our bindings vs Pinocchio's"] and judged["  overhead per call"]
+    slow = report.build_table(cpp(False), PY_SLOW).as_json()
+    assert [r["met"] for r in slow if r["met"] is not None] == [False] * 8
 
 
 def test_speed_ups_read_the_same_way_for_times_and_rates():

@@ -64,6 +64,45 @@ def test_batch_calls_equal_single_calls(kin):
     np.testing.assert_allclose(kin.wrist_positions(Q), [kin.wrist_position(q) for q in Q], atol=0)
     np.testing.assert_allclose(kin.wrist_positions(Q[:, :3]), [kin.wrist_position(q) for q in Q], atol=0)
     np.testing.assert_allclose(kin.tip_positions(Q), [kin.tip_position(q) for q in Q], atol=0)
+    J = kin.wrist_jacobians(Q)
+    assert J.shape == (50, 3, 3)
+    np.testing.assert_array_equal(J, [kin.wrist_jacobian(q) for q in Q])
+    np.testing.assert_array_equal(kin.wrist_jacobians(Q[:, :3]), J)
+    assert kin.wrist_jacobians(np.zeros((0, 6))).shape == (0, 3, 3)
+
+
+def test_combined_kinematics_and_dynamics_equal_the_separate_calls(kin):
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        q, qd = rng.uniform(-2, 2, 6), rng.uniform(-1, 1, 3)
+        k = kin.kinematics(q)
+        np.testing.assert_array_equal(k.O_W, kin.wrist_position(q))
+        np.testing.assert_array_equal(k.O_T, kin.tip_position(q))
+        np.testing.assert_array_equal(k.wrist_jacobian, kin.wrist_jacobian(q))
+        np.testing.assert_array_equal(k.gravity_torque, kin.gravity_torque(q))
+        d = kin.dynamics(q, qd)
+        np.testing.assert_allclose(d.mass_matrix, kin.mass_matrix(q), atol=1e-15)
+        np.testing.assert_allclose(d.bias_torque, kin.coriolis_torque(q, qd) + kin.gravity_torque(q), atol=1e-13)
+        np.testing.assert_array_equal(d.wrist_jacobian, kin.wrist_jacobian(q))
+        np.testing.assert_array_equal(d.O_W, kin.wrist_position(q))
+        # the arrays are the caller's: writing them changes nothing in the next result
+        k.O_W[:] = 0.0
+        assert np.all(kin.kinematics(q).O_W == kin.wrist_position(q))
+
+
+def test_forward_dynamics_inverts_the_equations_of_motion(kin):
+    """M qdd + C qd + g = tau + J_W^T f, in NumPy from the separate calls."""
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        q, qd, tau, f = rng.uniform(-2, 2, 3), rng.uniform(-1, 1, 3), rng.uniform(-5, 5, 3), rng.uniform(-3, 3, 3)
+        qdd = kin.forward_dynamics(q, qd, tau, f)
+        lhs = kin.mass_matrix(q) @ qdd + kin.coriolis_torque(q, qd) + kin.gravity_torque(q)
+        np.testing.assert_allclose(lhs, tau + kin.wrist_jacobian(q).T @ f, atol=1e-11)
+        np.testing.assert_array_equal(kin.forward_dynamics(q, qd, tau), kin.forward_dynamics(q, qd, tau, np.zeros(3)))
+    # holding torque = gravity: no acceleration at rest
+    q = fw.nominal_active_joints()
+    np.testing.assert_allclose(kin.forward_dynamics(q, np.zeros(3), kin.gravity_torque(q)), 0.0, atol=1e-12)
+    assert not np.all(np.isfinite(kin.forward_dynamics([np.nan, 0, 0], np.zeros(3), np.zeros(3))))
 
 
 def test_wrist_jacobian_against_finite_differences(kin):
@@ -108,6 +147,9 @@ def test_unreachable_axis_is_reported(kin):
     ("wrist_position", np.zeros(2)), ("wrist_position", np.zeros(7)), ("wrist_position", np.zeros((3, 1))),
     ("tip_position", np.zeros(3)), ("wrist_jacobian", np.zeros(4)), ("probe_axis", np.zeros(5)),
     ("tip_positions", np.zeros((4, 3))), ("wrist_positions", np.zeros(6)),
+    ("wrist_jacobians", np.zeros(6)), ("wrist_jacobians", np.zeros((2, 4))), ("kinematics", np.zeros(3)),
+    ("chain_gravity_torque", np.zeros(3)), ("chain_mass_matrix", np.zeros((6, 1))),
+    ("wrist_position", np.zeros(3)[::2]), ("tip_position", np.zeros(12)[::2][:5]),
 ])
 def test_wrong_shapes_are_value_errors(kin, method, arg):
     with pytest.raises(ValueError, match="expected shape"):
@@ -123,6 +165,20 @@ def test_wrong_types_are_type_errors(kin):
 
 def test_lists_and_integer_arrays_are_accepted(kin):
     np.testing.assert_allclose(kin.wrist_position([0, 0, 0]), kin.wrist_position(np.zeros(3, dtype=np.int64)))
+
+
+def test_inputs_off_the_fast_path_give_the_same_results(kin):
+    """The fast path takes C-contiguous float64 arrays as they are; anything else
+    (strided views, float32, big-endian, lists, 2-D rows) is converted and must agree."""
+    q = np.asarray(fw.nominal_joints()) + 0.1
+    strided = np.zeros(12)
+    strided[::2] = q
+    for variant in [strided[::2], q.astype(">f8"), list(q)]:
+        np.testing.assert_array_equal(kin.tip_position(variant), kin.tip_position(q))
+        np.testing.assert_array_equal(kin.wrist_jacobian(variant), kin.wrist_jacobian(q))
+    np.testing.assert_allclose(kin.tip_position(q.astype(np.float32)), kin.tip_position(q.astype(np.float32).astype(float)))
+    q.flags.writeable = False  # a read-only input is fine
+    kin.wrist_position(q)
 
 
 def test_dynamics_consistency(kin):

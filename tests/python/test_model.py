@@ -16,10 +16,14 @@ def test_default_model_values():
 
 
 def test_keyword_overrides_are_validated():
-    m = fw.ApolloModel(wrist_payload_mass=0.8, probe_tip_in_frame6=[0, 0, 0.3])
-    assert m.wrist_payload_mass == 0.8 and m.probe_length == pytest.approx(0.3)
-    with pytest.raises(fw.ConfigError, match="wrist_payload_mass"):
-        fw.ApolloModel(wrist_payload_mass=-1)
+    probe = fw.LinkInertia(0.45, [0, 0, 0.1], np.diag([2e-3, 2e-3, 5e-5]))
+    m = fw.ApolloModel(probe=probe, probe_tip_in_frame6=[0, 0, 0.3])
+    assert m.probe.mass_kg == 0.45 and m.probe_length == pytest.approx(0.3)
+    assert m.passive_mass_kg == pytest.approx(0.45 + 0.35)
+    with pytest.raises(fw.ConfigError, match=r"probe\.mass_kg"):
+        fw.ApolloModel(probe=fw.LinkInertia(-1.0))
+    with pytest.raises(fw.ConfigError, match=r"probe\.center_of_mass_m: must lie on the probe axis"):
+        fw.ApolloModel(probe=fw.LinkInertia(0.25, [0.01, 0, 0.08]))
     with pytest.raises(fw.ConfigError, match="probe_tip_in_frame6"):
         fw.ApolloModel(probe_tip_in_frame6=[0, 0, np.nan])
     with pytest.raises(fw.ConfigError, match=r"joint_limits\[1\].position_min"):

@@ -113,7 +113,7 @@ def test_the_good_file_loads(tmp_path):
 @pytest.mark.parametrize("edit, field, reason", [
     (lambda t: t.replace('description = "a test canal"\n', ""), "scenario.description", "missing"),
     (lambda t: t.replace("[500.0, 0.0, 300.0]", "[500.0, 0.0, -300.0]"), "ring[0].stiffness_n_m[2]", ">= 0"),
-    (lambda t: t + '\n[probe]\nmass_kg = "heavy"\ncom_from_wrist_m = 0.1\n', "probe.mass_kg", "must be a number"),
+    (lambda t: t + '\n[probe]\ncom_from_wrist_m = 0.1\n', "probe.com_from_wrist_m", "the robot model's"),
     (lambda t: t.replace("barrier_radius_m = 0.01", "barier_radius_m = 0.01"), "point_contact[0].barier_radius_m",
      "unknown key"),
     (lambda t: t.split("[[ring]]")[0], "ring", "at least one ring"),

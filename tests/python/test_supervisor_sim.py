@@ -102,7 +102,8 @@ def test_fault_latches_and_needs_recover(session):
 
 def test_controller_model_error_is_simulated():
     plant = fw.SimBackendConfig()
-    plant.plant_model = fw.ApolloModel(wrist_payload_mass=0.7)
+    plant.plant_model = fw.ApolloModel()
+    plant.plant_model.probe.mass_kg += 0.1  # a 0.7 kg passive mass where the controller's model says 0.6
     s = fw.SimSession(plant, fw.ApolloModel())
     s.enable()
     W_set = s.run(1).O_W_setpoint[-1]

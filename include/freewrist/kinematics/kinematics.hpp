@@ -99,6 +99,22 @@ class Kinematics {
   /// gravity_torque(), wrist_jacobian() and wrist_position() to ~1e-15.
   void dynamics(const Eigen::Vector3d& q_active, const Eigen::Vector3d& qd_active, ArmDynamics& out) noexcept;
 
+  /// The whole chain's rigid-body gravity torque (joints 1-6, every body with
+  /// its own mass properties: what a URDF-based tool computes). Joints 1-3
+  /// also carry the moment of the probe's weight about W, which the arm's
+  /// gravity_torque() leaves to the tissue; joints 4-6 get the moments the
+  /// tissue or the hand must supply: the passive part equals the gradient of
+  /// the tissue's probe weight (ProbeWeightConfig::of) in the joint angles.
+  Vector6d chain_gravity_torque(const Vector6d& q);
+  /// The whole chain's joint-space inertia matrix (6 x 6).
+  Matrix6d chain_mass_matrix(const Vector6d& q);
+
+  /// Forward dynamics of the arm: qdd from M qdd + C(q, qd) qd + g(q) = tau +
+  /// J_W^T O_force_at_W (the passive wrist passes only a force at W). From one
+  /// dynamics() pass and a Cholesky solve of M; non-finite in, non-finite out.
+  Eigen::Vector3d forward_dynamics(const Eigen::Vector3d& q_active, const Eigen::Vector3d& qd_active,
+                                   const Eigen::Vector3d& tau, const Eigen::Vector3d& O_force_at_W) noexcept;
+
   /// W, T, J_W and g(q) together, sharing one forward pass (a tick's
   /// kinematics): the same values as the four separate calls to ~1e-15.
   void kinematics(const Vector6d& q, ArmKinematics& out) noexcept;
@@ -125,7 +141,7 @@ class Kinematics {
     Eigen::Vector3d com = Eigen::Vector3d::Zero();
     Eigen::Matrix3d inertia_about_com = Eigen::Matrix3d::Zero();
   };
-  static constexpr int kNumBodies = kNumActiveJoints + 1;  // links 1-3 and the wrist payload
+  static constexpr int kNumBodies = kNumActiveJoints + 1;  // links 1-3 and the passive mass at W
 
   /// Frames 1..3 (R_, o_) and W, R_O_4' (frame 4 at q4 = 0) of the arm at q_active.
   void arm_frames(const Eigen::Vector3d& q_active) noexcept;
@@ -147,6 +163,7 @@ class Kinematics {
   Placement wrist_placement_;  // frame 3 -> W (frame 4 at q4 = 0)
   Placement tip_placement_;    // frame 6 -> the probe tip
   std::array<Body, kNumBodies> bodies_;
+  std::array<Body, kNumJoints + 1> chain_bodies_;  // links 1-6 and the probe
   // Workspace: frames 1..6 (index i - 1) in the base frame.
   std::array<Eigen::Matrix3d, kNumJoints> R_;
   std::array<Eigen::Vector3d, kNumJoints> o_;

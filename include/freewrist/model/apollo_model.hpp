@@ -22,6 +22,7 @@ inline constexpr int kNumPassiveJoints = 3;  // the free spherical wrist
 inline constexpr int kNumJoints = kNumActiveJoints + kNumPassiveJoints;
 
 using Vector6d = Eigen::Matrix<double, 6, 1>;
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
 
 /// One row of the modified-DH table: frame i relative to frame i-1.
 struct ModifiedDhRow {
@@ -55,10 +56,13 @@ struct ApolloModel {
   Eigen::Vector3d probe_tip_in_frame6_m;
   /// Links 1..3, each in its own frame (the links moved by the motors).
   std::array<LinkInertia, kNumActiveJoints> links;
-  /// Passive wrist mechanism and probe, lumped as a point mass at W. The
-  /// wrist is passive, so only a force passes to the arm at W: the moment of
-  /// the probe's weight about W is taken by the tissue or the clinician's hand.
-  double wrist_payload_mass_kg;
+  /// Links 4..6: the passive wrist's gimbal, each in its own frame. Their
+  /// centres of mass are at W (validated: a balanced gimbal), so their weight
+  /// has no moment about W.
+  std::array<LinkInertia, kNumPassiveJoints> wrist_links;
+  /// The probe, a rigid body fixed to frame 6 (expressed in frame 6). Its
+  /// centre of mass lies on the probe axis W -> T (validated).
+  LinkInertia probe;
   std::array<JointLimits, kNumJoints> joint_limits;
   /// Encoder counts per joint revolution (after the gearbox).
   std::array<double, kNumJoints> encoder_counts_per_rev;
@@ -72,6 +76,13 @@ struct ApolloModel {
   double encoder_resolution_rad(int joint_index) const;
   /// Distance from W to the tip (the probe length L).
   double probe_length_m() const { return probe_tip_in_frame6_m.norm(); }
+  /// Everything the passive wrist carries (links 4-6 and the probe). The wrist
+  /// passes only a force to the arm at W, so the arm's dynamics (Kinematics)
+  /// carry this mass as a point at W; the moment of the probe's weight about
+  /// W is the tissue's or the clinician's hand's (ProbeWeightConfig::of).
+  double passive_mass_kg() const;
+  /// Distance from W of the probe's centre of mass, along the probe.
+  double probe_center_of_mass_distance_m() const;
 };
 
 /// The documented nominal working pose (see docs/model.md): the probe points

@@ -82,8 +82,10 @@ struct ScenarioSpec {
     Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();
   };
   std::optional<Frame> frame;
+  /// [probe]: "moment" (default): the tissue carries the moment about W of
+  /// the weight of the robot model's probe (ApolloModel::probe); "none": it does not.
   struct Probe {
-    double mass_kg = 0.0, com_from_wrist_m = 0.0;
+    std::string weight_on_tissue = "moment";
     std::optional<std::string> source;
   };
   std::optional<Probe> probe;

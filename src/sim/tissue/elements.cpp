@@ -301,6 +301,15 @@ void PointContactElement::reset() noexcept {
 
 // ------------------------------------------------------------------ probe weight
 
+ProbeWeightConfig ProbeWeightConfig::of(const ApolloModel& model) {
+  model.validate();
+  ProbeWeightConfig config;
+  config.mass_kg = model.probe.mass_kg;
+  config.com_distance_m = model.probe_center_of_mass_distance_m();
+  config.gravity_m_s2 = model.gravity_in_base_m_s2;
+  return config;
+}
+
 void ProbeWeightConfig::validate(const std::string& field) const {
   require_non_negative(mass_kg, field, "mass_kg");
   require_non_negative(com_distance_m, field, "com_distance_m");

@@ -25,6 +25,7 @@
 
 #include <Eigen/Core>
 
+#include "freewrist/model/apollo_model.hpp"
 #include "freewrist/sim/tissue/element.hpp"
 
 namespace freewrist {
@@ -196,16 +197,19 @@ class PointContactElement final : public TissueElement {
 };
 
 /// The probe's weight about W: E = -m g . (s_c u). The constant weight force
-/// at W is NOT part of this element's dE/dW: ApolloModel already lumps the
-/// probe as a point mass at W (wrist_payload_mass_kg), so the arm's dynamics
-/// carry it; only the moment about W (which the passive wrist cannot pass to
-/// the arm) enters the tissue equilibrium.
+/// at W is NOT part of this element's dE/dW: the arm's dynamics carry the
+/// passive wrist and the probe as a point mass at W
+/// (ApolloModel::passive_mass_kg); only the moment about W (which the passive
+/// wrist cannot pass to the arm) enters the tissue equilibrium. Build it from
+/// the robot's model with of(), so the probe has one set of mass properties.
 struct ProbeWeightConfig {
   std::string name = "probe_weight";
   double mass_kg = 0.0;
   double com_distance_m = 0.0;  // from W along the probe
   Eigen::Vector3d gravity_m_s2 = Eigen::Vector3d(0.0, 0.0, -9.81);  // base frame
 
+  /// The weight of model.probe (mass, centre of mass along the probe) under model's gravity.
+  static ProbeWeightConfig of(const ApolloModel& model);
   void validate(const std::string& field) const;
 };
 
