@@ -54,13 +54,41 @@ void bind_rt_runner(py::module_& m) {
       .def("summary", &RtReport::summary)
       .def("__repr__", [](const RtReport& r) { return r.summary(); });
 
+  py::class_<SceneRing>(m, "SceneRing", "A tissue ring drawn as a circle in the MCAP log's 3-D scene (base frame).")
+      .def(py::init([](const std::string& name, const py::object& centre, const py::object& normal, double radius) {
+             SceneRing r;
+             r.name = name;
+             r.O_centre_m = as_vector3(centre, "O_centre_m");
+             r.O_normal = as_vector3(normal, "O_normal");
+             if (!(r.O_normal.norm() > 0.0)) throw ConfigError("SceneRing.O_normal: must not be zero");
+             if (!(radius > 0.0)) throw ConfigError("SceneRing.radius_m: must be > 0");
+             r.radius_m = radius;
+             return r;
+           }),
+           py::arg("name"), py::arg("O_centre_m"), py::arg("O_normal"), py::arg("radius_m") = 0.01)
+      .def_readonly("name", &SceneRing::name)
+      .def_property_readonly("O_centre_m", [](const SceneRing& r) { return Eigen::Vector3d(r.O_centre_m); })
+      .def_property_readonly("O_normal", [](const SceneRing& r) { return Eigen::Vector3d(r.O_normal); })
+      .def_readonly("radius_m", &SceneRing::radius_m);
+
+  m.def(
+      "mcap_schemas",
+      []() {
+        py::dict out;
+        const auto& schemas = mcap_schemas();
+        for (std::size_t i = 0; i < schemas.size(); ++i)
+          out[py::str(mcap_topics()[i])] = py::make_tuple(schemas[i].name, schemas[i].json_schema);
+        return out;
+      },
+      "The MCAP log's topics -> (schema name, JSON schema text), as freewrist-rt writes them (docs/logs.md).");
+
   m.def(
       "run_rt_session",
       [](const std::string& backend, std::shared_ptr<WristEnvironment> environment,
          const ControllerConfig& controller_config, std::shared_ptr<JacobianEstimator> estimator,
          const py::object& workspace, const std::string& script, double duration, const py::object& tip_move,
          const std::string& log, double log_rate, bool realtime, bool require_realtime, int priority, int cpu,
-         bool lock_memory, bool print_events) {
+         bool lock_memory, bool print_events, const std::string& mcap, const py::object& scene_rings) {
         std::optional<Eigen::Vector3d> move;
         if (!tip_move.is_none()) move = as_vector3(tip_move, "tip_move");
         const SessionScript steps = SessionScript::by_name(script, duration, move);
@@ -80,6 +108,10 @@ void bind_rt_runner(py::module_& m) {
         options.realtime.lock_memory = lock_memory;
         options.require_realtime = require_realtime;
         options.log_path = log;
+        options.mcap_path = mcap;
+        if (!scene_rings.is_none())
+          options.mcap_scene.rings =
+              cast_argument<std::vector<SceneRing>>(scene_rings, "scene_rings", "a list of SceneRing or None");
         options.log_decimation = log_decimation_for(log_rate, controller_config.period_s, "run_rt_session.log_rate");
         options.log_comment = "freewrist.run_rt_session, backend " + backend + ", script " + script;
         options.console = print_events ? stdout : nullptr;
@@ -95,13 +127,16 @@ void bind_rt_runner(py::module_& m) {
       py::arg("workspace") = py::none(), py::arg("script") = "demo", py::arg("duration") = 10.0,
       py::arg("tip_move") = py::none(), py::arg("log") = "", py::arg("log_rate") = 100.0,
       py::arg("realtime") = false, py::arg("require_realtime") = false, py::arg("priority") = 80,
-      py::arg("cpu") = -1, py::arg("lock_memory") = true, py::arg("print_events") = false, R"doc(
+      py::arg("cpu") = -1, py::arg("lock_memory") = true, py::arg("print_events") = false, py::arg("mcap") = "",
+      py::arg("scene_rings") = py::none(), R"doc(
 One session of the real-time runner (what freewrist-rt runs), blocking for
 `duration` seconds of wall time: the supervisor, its controller and the
 estimator on `backend` ("sim", "cia402-sim", "cia402:<iface>") woken at
 absolute 1 kHz deadlines, the script ("demo": FREE with a push, LOCKED with
 a push, then an optional open-loop tip move by `tip_move` (m, base frame);
-"hold"), the log (CSV that freewrist.replay reads) written on this thread.
+"hold"), the log (CSV that freewrist.replay reads) and the MCAP log (`mcap`:
+Foxglove, freewrist replay / view; `scene_rings`: SceneRing list drawn in its
+3-D scene) written on this thread.
 realtime=True asks for SCHED_FIFO (priority, cpu) and, with lock_memory,
 mlockall (undone afterwards) for the loop; by default it runs without.
 Returns an RtReport.)doc");

@@ -35,6 +35,7 @@
 #include "freewrist/rt/rt_runner.hpp"
 #include "freewrist/sim/scenario_file.hpp"
 #include "freewrist/sim/session_setup.hpp"
+#include "freewrist/sim/tissue/elements.hpp"
 #include "plant.hpp"
 
 #ifndef FREEWRIST_VERSION
@@ -97,6 +98,7 @@ struct Options {
   std::string estimator = "broyden";
   std::vector<double> J0;  // empty: the paper's
   std::string log;
+  std::string mcap;
   double log_rate_hz = 100.0;
   std::uint64_t ring = 4096;
   std::string json;
@@ -185,6 +187,10 @@ void add_options(CLI::App& app, Options& o) {
       ->type_name("a,b,c|9 values")->delimiter(',')->expected(3, 9)->check(kFinite)->group(controller);
   app.add_option("--log", o.log, "CSV log of the session (freewrist replay FILE reads it)")
       ->type_name("FILE")->group(logging);
+  app.add_option("--mcap", o.mcap,
+                 "MCAP log of the session: joint states, W, T, J, modes, events, frames and the scene (Foxglove "
+                 "opens it; freewrist replay and freewrist view read it; docs/logs.md)")
+      ->type_name("FILE")->group(logging);
   app.add_option("--log-rate", o.log_rate_hz, "records per second (default 100, the estimator's rate; at most one per tick)")
       ->type_name("HZ")->check(kFinite)->group(logging);
   app.add_option("--ring", o.ring, "log ring capacity in records, a power of two (default 4096)")
@@ -228,6 +234,22 @@ int parse(int argc, char** argv, Options& o) {
     return kRtExitUsage;
   }
   return -1;
+}
+
+/// The scenario's rings for the MCAP log's 3-D scene (circles across the canal).
+McapScene scene_of(const LoadedScenario& scenario) {
+  McapScene scene;
+  scene.description = scenario.spec.scenario.name;
+  for (const auto& [name, element] : scenario.elements) {
+    if (const auto* ring = dynamic_cast<const RingElement*>(element.get())) {
+      SceneRing r;
+      r.name = name;
+      r.O_centre_m = ring->anchor().rest_point();
+      r.O_normal = scenario.nominal_axis;
+      scene.rings.push_back(r);
+    }
+  }
+  return scene;
 }
 
 std::string now_text() {
@@ -363,6 +385,9 @@ int main(int argc, char** argv) {
     run.realtime.cpu = o.cpu;
     run.require_realtime = o.require_rt;
     run.log_path = o.log;
+    run.mcap_path = o.mcap;
+    run.model = model;
+    if (scenario) run.mcap_scene = scene_of(*scenario);
     run.log_decimation = log_decimation_for(o.log_rate_hz, gains.period_s, "--log-rate");
     run.log_ring_capacity = o.ring;
     run.console = o.quiet ? nullptr : stdout;
@@ -385,6 +410,7 @@ int main(int argc, char** argv) {
       std::printf("watchdog: %.0f periods, %d late ticks in a row (a simulated plant without --gains: the "
                   "shared-machine tolerance of config/vm_gains.toml; the robot's is 3 and 5, config/controller.toml)\n",
                   gains.watchdog.max_tick_interval_periods, gains.watchdog.max_consecutive_overruns);
+    if (!o.mcap.empty()) std::printf("freewrist-rt: MCAP log %s (Foxglove; freewrist replay / view)\n", o.mcap.c_str());
     std::fflush(stdout);
 
     // ---- the session: the loop on its real-time thread, the log on this one

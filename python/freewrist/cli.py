@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "freewrist.reliability",
     "freewrist.replay",
     "freewrist.urdf",
+    "freewrist.view",
     "freewrist.experiments.reconstruction",
     "freewrist.experiments.targeting",
     "freewrist.experiments.monte_carlo",
@@ -31,6 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="freewrist",
         description="Free-wrist comanipulator: simulated sessions, estimator studies and reports.",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"freewrist {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module_name in COMMAND_MODULES:
         importlib.import_module(module_name).register(subparsers)
@@ -54,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(parser, argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, OSError) as error:  # configuration and file errors: a clear line, no traceback
+    except (ValueError, OSError, ImportError) as error:  # configuration, file and missing-package errors: one line
         print(f"freewrist {args.command}: error: {error}", file=sys.stderr)
         return 2
 

@@ -1,30 +1,44 @@
-"""``freewrist replay LOG.csv``: run estimators of J over a recorded log and
+"""``freewrist replay LOG``: run estimators of J over a recorded log and
 score them as the paper does (Section 3, Algorithms 1-2, Figure 7).
 
-The log is a CSV file with a header line (lines starting with ``#`` before or
-between rows are comments). The header says what the columns are:
+The log is one of (docs/logs.md):
 
-* ``t, W_x, W_y, W_z, T_x, T_y, T_z``: time (s) and the wrist centre W and
-  probe tip T in the robot base frame (metres);
-* ``t, q1, q2, q3, q4, q5, q6``: time (s) and the six joint angles (radians);
-  W and T then come from ``Kinematics(ApolloModel())`` (batch calls).
+* a CSV file with a header line (lines starting with ``#`` are comments);
+* a freewrist MCAP log (``freewrist-rt --mcap``, ``freewrist.logs.write_mcap``);
+* a ROS 2 bag (a folder with ``metadata.yaml``, sqlite3 or MCAP storage) whose
+  ``sensor_msgs/msg/JointState`` messages hold the joints (read with PyPI
+  ``rosbags``, no ROS installation).
 
-Other columns are ignored. Time must increase strictly; the estimators
-assume one sample every 10 ms (their r_eps is per sample), so a log with any
-other or irregular period is resampled linearly onto a 10 ms grid, with a
-warning (``--no-resample`` keeps the samples as they are, also with a
-warning). Samples are expressed in the insertion frame of the first sample
-(y along the probe axis, see ``InsertionFrame``) before estimation, and every
-estimator runs in one C++ batch call (``reconstruct``).
+It must give either ``t, W_x, W_y, W_z, T_x, T_y, T_z`` (the wrist centre W
+and probe tip T in the robot base frame, metres) or ``t, q1 .. q6`` (joint
+angles; W and T then come from ``Kinematics(ApolloModel())``). ``--map
+NAME=COLUMN`` names the log's own column (or a ROS 2 joint name) for each of
+them: ``--map t=stamp_ns --map q1=shoulder_yaw``. Time units: ``--time-unit``
+s, ms, us or ns; by default the format's (ROS 2 stamps: ns), the column name's
+suffix (``t_ns``, ``time_ms``), or the one unit in which the median step is a
+sample period between 0.5 ms and 0.5 s. Angle units: ``--angle-unit`` rad
+(default) or deg. Implausible data is refused with the column and the value
+(a position beyond 5 m, a joint beyond its range, W faster than 5 m/s, a log
+longer than 28 hours) rather than replayed into a wrong answer.
+
+Time must increase strictly; the estimators assume one sample every 10 ms
+(their r_eps is per sample), so a log with any other or irregular period is
+resampled linearly onto a 10 ms grid, with a warning (``--no-resample`` keeps
+the samples as they are, also with a warning). Samples are expressed in the
+insertion frame of the first sample (y along the probe axis, see
+``InsertionFrame``) before estimation, and every estimator runs in one C++
+batch call (``reconstruct``).
 
 Outputs in ``--out`` (default ``out/replay/<log name>``): ``statistics.json``
 (per estimator: mean, std, RMS and max of the a-posteriori and a-priori
 reconstruction errors in mm, status counts, final J, health) and
 ``figure7.png`` (measured W and T and the reconstructed T per axis, and the
-error over time, like the paper's Figure 7).
+error over time, like the paper's Figure 7; the modes a freewrist log records
+shaded).
 
 Malformed logs raise ``LogFormatError`` (a ``ValueError``) whose message
-names the file, the line and the column; the CLI prints it and exits with 2.
+names the file, the line (or message) and the column; the CLI prints it and
+exits with 2.
 """
 
 from __future__ import annotations
@@ -44,16 +58,31 @@ PERIOD_S = 0.01
 POSITION_COLUMNS = ["W_x", "W_y", "W_z", "T_x", "T_y", "T_z"]
 JOINT_COLUMNS = ["q1", "q2", "q3", "q4", "q5", "q6"]
 TIME_COLUMN = "t"
+CANONICAL_COLUMNS = [TIME_COLUMN] + POSITION_COLUMNS + JOINT_COLUMNS + ["mode"]
 ESTIMATOR_NAMES = ["fixed", "alam", "broyden", "rls", "kalman", "leaky-broyden", "fulcrum"]
 DEFAULT_ESTIMATORS = ["alam", "broyden"]
 # A tolerance on the sample period below which the log counts as regular.
 PERIOD_TOLERANCE = 0.05
-# Positions beyond this are almost certainly not in metres.
+# Positions beyond this are not metres of a desk-sized robot.
 MAX_PLAUSIBLE_POSITION_M = 5.0
+# W faster than this between two samples: the time unit (or the data) is wrong.
+MAX_PLAUSIBLE_WRIST_SPEED_M_S = 5.0
+# Joint angles may pass their mechanical stops by this much (encoder offsets).
+JOINT_LIMIT_MARGIN_RAD = 0.1
+# A replay holds at most this many 10 ms samples (28 hours): more is a wrong time unit.
+MAX_REPLAY_SAMPLES = 10_000_000
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180.0}
+# A time column named with a unit suffix says its unit (t_ns, stamp_us, time_ms, t_s).
+_TIME_SUFFIXES = {"_ns": "ns", "_us": "us", "_ms": "ms", "_s": "s", "_sec": "s", "_nsec": "ns"}
+# Detection from the median step: a sample period between 0.5 ms and 0.5 s (2 Hz .. 2 kHz) in
+# exactly one unit (the units are 1000x apart, so each median falls in one window).
+_DETECT_PERIOD_S = (5e-4, 0.5)
 
 
 class LogFormatError(ValueError):
-    """A malformed replay log; the message names the file, line and column."""
+    """A malformed or implausible replay log; the message names the file, the
+    line (or message) and the column, and the value."""
 
 
 @dataclass
@@ -67,41 +96,67 @@ class ReplayLog:
     source_period_s: dict  # median, min, max of the recorded time steps
     resampled: bool
     warnings: list = field(default_factory=list)
+    format: str = "csv"  # "csv", "mcap" (freewrist's) or "ros2" (a ROS 2 bag)
+    time_unit: str = "s"
+    time_unit_source: str = "given"  # "given", "format", "column name" or "detected"
+    angle_unit: str = "rad"
+    columns: dict = field(default_factory=dict)  # canonical name -> the source column / topic field it came from
+    modes: np.ndarray | None = None  # (N,) mode names (FREE, LOCKED, ADJUSTMENT, ...) when the log records them
+    q: np.ndarray | None = None  # (N, 6) joint angles (rad) when the log holds them (also beside W and T)
 
     def __len__(self) -> int:
         return len(self.t)
+
+    def to_dataframe(self):
+        """The replayed samples as a pandas DataFrame (t, W_x .. T_z, mode); needs pandas."""
+        pd = _pandas()
+        data = {"t": self.t}
+        for i, name in enumerate(POSITION_COLUMNS):
+            data[name] = (self.O_W if i < 3 else self.O_T)[:, i % 3]
+        if self.modes is not None:
+            data["mode"] = self.modes
+        return pd.DataFrame(data)
+
+
+def _pandas():
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError("DataFrames need pandas: pip install 'freewrist[dataframes]' (or pip install pandas)") from None
+    return pd
+
+
+@dataclass
+class _Table:
+    """What a format reader found: columns by their source name, and where sample k is."""
+
+    path: Path
+    format: str
+    columns: dict  # source name -> (N,) values (numbers or strings)
+    where: list  # (N,) 'line 12' / 'message 3' for the messages
+    header_where: str  # 'line 1' / 'topic /joint_states'
+    defaults: dict  # canonical name -> source name for this format
+    time_unit: str | None = None  # known from the format (ROS 2 stamps: ns)
 
 
 # ------------------------------------------------------------------ reading
 
 
-def _column_values(path, name, index, rows, lines) -> np.ndarray:
-    strings = [row[index] for row in rows]
-    try:
-        values = np.array(strings, dtype=float)
-    except ValueError:
-        values = None
-    if values is None:  # locate the first bad cell (the error path only)
-        for k, cell in enumerate(strings):
-            try:
-                float(cell)
-            except ValueError:
-                shown = repr(cell.strip()) if cell.strip() else "an empty cell"
-                raise LogFormatError(
-                    f"{path}: line {lines[k]}, column {name!r} (column {index + 1}): {shown} is not a number"
-                ) from None
-    bad = np.flatnonzero(~np.isfinite(values))
-    if bad.size:
-        k = bad[0]
-        raise LogFormatError(
-            f"{path}: line {lines[k]}, column {name!r} (column {index + 1}): non-finite value {strings[k].strip()!r}"
-        )
-    return values
+def parse_mapping(items) -> dict:
+    """['q1=shoulder_yaw', 't=stamp_ns'] -> {'q1': 'shoulder_yaw', 't': 'stamp_ns'} (canonical -> source)."""
+    mapping = {}
+    for item in items or []:
+        name, sep, source = str(item).partition("=")
+        name, source = name.strip(), source.strip()
+        if not sep or not name or not source:
+            raise ValueError(f"--map: {item!r}: expected NAME=COLUMN (e.g. q1=shoulder_joint, t=stamp_ns)")
+        if name not in CANONICAL_COLUMNS:
+            raise ValueError(f"--map: {item!r}: {name!r} is not one of {', '.join(CANONICAL_COLUMNS)}")
+        mapping[name] = source
+    return mapping
 
 
-def read_log(path, period_s: float = PERIOD_S, resample: bool = True) -> ReplayLog:
-    """Read and validate a replay log (see the module docstring)."""
-    path = Path(path)
+def _read_csv(path: Path) -> _Table:
     header = None
     header_line = 0
     rows, lines = [], []
@@ -119,49 +174,256 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True) -> ReplayL
                     continue
                 rows.append(row)
                 lines.append(reader.line_num)
-        except csv.Error as error:
+        except (csv.Error, UnicodeDecodeError) as error:
             raise LogFormatError(f"{path}: line {reader.line_num}: {error}") from None
     if header is None:
         raise LogFormatError(f"{path}: empty log: expected a header line")
     duplicates = sorted({name for name in header if header.count(name) > 1 and name})
     if duplicates:
         raise LogFormatError(f"{path}: line {header_line}: duplicate column(s) {', '.join(duplicates)}")
-    index = {name: i for i, name in enumerate(header)}
-
-    if all(c in index for c in POSITION_COLUMNS):
-        kind, data_columns = "positions", POSITION_COLUMNS
-    elif all(c in index for c in JOINT_COLUMNS):
-        kind, data_columns = "joints", JOINT_COLUMNS
-    else:
-        closest = max((POSITION_COLUMNS, JOINT_COLUMNS), key=lambda cols: sum(c in index for c in cols))
-        missing = [c for c in closest if c not in index]
-        raise LogFormatError(
-            f"{path}: line {header_line}: the header must name the columns t, W_x, W_y, W_z, T_x, T_y, T_z "
-            f"(metres) or t, q1..q6 (radians); missing column(s): {', '.join(missing)}"
-        )
-    if TIME_COLUMN not in index:
-        raise LogFormatError(f"{path}: line {header_line}: missing column(s): t (time, seconds)")
     for row, line in zip(rows, lines):
         if len(row) != len(header):
             raise LogFormatError(
                 f"{path}: line {line}: expected {len(header)} columns like the header (line {header_line}), "
                 f"got {len(row)}"
             )
-    if len(rows) < 2:
-        raise LogFormatError(f"{path}: {len(rows)} data row(s) after the header (line {header_line}): need at least 2")
+    columns = {name: [row[i] for row in rows] for i, name in enumerate(header)}
+    return _Table(path, "csv", columns, [f"line {n}" for n in lines], f"line {header_line}",
+                  {name: name for name in CANONICAL_COLUMNS})
 
-    t = _column_values(path, TIME_COLUMN, index[TIME_COLUMN], rows, lines)
-    data = np.column_stack([_column_values(path, c, index[c], rows, lines) for c in data_columns])
-    dt = np.diff(t)
-    not_increasing = np.flatnonzero(dt <= 0.0)
+
+def _read_freewrist_mcap(path: Path) -> _Table:
+    from . import logs
+
+    try:
+        data = logs.read_mcap(path)
+    except ValueError as error:
+        raise LogFormatError(str(error)) from None
+    except Exception as error:  # the mcap library's own errors on a corrupt file
+        raise LogFormatError(f"{path}: not a readable MCAP file: {error}") from None
+    data.pop("events", None)
+    n = len(data["t"])
+    return _Table(path, "mcap", data, [f"message {k + 1} of /freewrist/tick" for k in range(n)],
+                  "topic /freewrist/tick", {name: name for name in CANONICAL_COLUMNS}, time_unit="s")
+
+
+def _read_ros2(path: Path, topic) -> _Table:
+    from . import logs
+
+    try:
+        data = logs.read_ros2_bag(path, topic)
+    except ValueError as error:
+        raise LogFormatError(str(error)) from None
+    except ImportError:
+        raise
+    except Exception as error:  # rosbags' own errors on a damaged bag
+        raise LogFormatError(f"{path}: not a readable ROS 2 bag: {error}") from None
+    n = len(data["t_ns"])
+    defaults = {"t": "t_ns"}
+    defaults.update({f"q{i}": f"joint{i}" for i in range(1, 7)})
+    return _Table(path, "ros2", data, [f"JointState message {k + 1}" for k in range(n)],
+                  "the JointState topic", defaults, time_unit="ns")
+
+
+def _is_ros2_bag(path: Path) -> bool:
+    return (path.is_dir() and (path / "metadata.yaml").exists()) or path.suffix == ".db3"
+
+
+def _mcap_is_freewrist(path: Path) -> bool:
+    from . import logs
+
+    mcap_reader = logs._require("mcap.reader", "mcap")
+    try:
+        with open(path, "rb") as f:
+            summary = mcap_reader.make_reader(f).get_summary()
+    except Exception as error:
+        raise LogFormatError(f"{path}: not a readable MCAP file: {error}") from None
+    topics = {c.topic for c in summary.channels.values()} if summary else set()
+    return "/freewrist/tick" in topics
+
+
+def _values(table: _Table, name: str, source: str, numeric=True) -> np.ndarray:
+    values = table.columns[source]
+    if not numeric:
+        return np.asarray(values, dtype=str)
+    try:
+        out = np.asarray(values, dtype=float)
+    except (ValueError, TypeError):
+        out = None
+    if out is None:  # locate the first bad cell (the error path only)
+        for k, cell in enumerate(values):
+            try:
+                float(cell)
+            except (ValueError, TypeError):
+                text = str(cell).strip()
+                shown = repr(text) if text else "an empty cell"
+                raise LogFormatError(f"{table.path}: {table.where[k]}, column {source!r}{_column_number(table, source)}: "
+                                     f"{shown} is not a number") from None
+    bad = np.flatnonzero(~np.isfinite(out))
+    if bad.size:
+        k = bad[0]
+        raise LogFormatError(f"{table.path}: {table.where[k]}, column {source!r}{_column_number(table, source)}: "
+                             f"non-finite value {str(values[k]).strip()!r}")
+    return out
+
+
+def _column_number(table: _Table, source: str) -> str:
+    if table.format != "csv":
+        return ""
+    return f" (column {list(table.columns).index(source) + 1})"
+
+
+def _time_unit(table: _Table, source: str, t: np.ndarray, given) -> tuple[str, str]:
+    if given is not None:
+        if given not in TIME_UNITS:
+            raise ValueError(f"--time-unit: {given!r}: expected one of {', '.join(TIME_UNITS)}")
+        return given, "given"
+    if table.time_unit is not None and source == table.defaults.get(TIME_COLUMN):
+        return table.time_unit, "format"
+    for suffix, unit in _TIME_SUFFIXES.items():
+        if source.lower().endswith(suffix):
+            return unit, "column name"
+    dt = np.median(np.diff(t))
+    for unit, scale in TIME_UNITS.items():
+        if _DETECT_PERIOD_S[0] <= dt * scale < _DETECT_PERIOD_S[1]:
+            return unit, "detected"
+    raise LogFormatError(
+        f"{table.path}: column {source!r}: the median time step is {dt:.6g}, which is no sample period between "
+        f"{_DETECT_PERIOD_S[0] * 1e3:g} ms and {_DETECT_PERIOD_S[1]:g} s in s, ms, us or ns: give --time-unit")
+
+
+def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=None, time_unit=None,
+             angle_unit: str = "rad", topic=None, model=None) -> ReplayLog:
+    """Read and validate a replay log (see the module docstring): a CSV file, a
+    freewrist MCAP log, or a ROS 2 bag (a folder with metadata.yaml, or its
+    .db3). mapping: canonical name -> source column / joint name (parse_mapping);
+    time_unit: s, ms, us or ns (None: from the format, the column's name, or the
+    median step); angle_unit: rad or deg. Implausible data (positions beyond
+    5 m, joints beyond their limits, W faster than 5 m/s, a replay of more than
+    10 million samples) is refused with a LogFormatError naming the column and
+    the value."""
+    path = Path(path)
+    if angle_unit not in ANGLE_UNITS:
+        raise ValueError(f"--angle-unit: {angle_unit!r}: expected one of {', '.join(ANGLE_UNITS)}")
+    mapping = dict(mapping or {})
+    unknown = [name for name in mapping if name not in CANONICAL_COLUMNS]
+    if unknown:
+        raise ValueError(f"mapping: {', '.join(unknown)}: not one of {', '.join(CANONICAL_COLUMNS)}")
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file or folder")
+    if _is_ros2_bag(path):
+        table = _read_ros2(path, topic)
+    elif path.suffix == ".mcap":
+        if _mcap_is_freewrist(path):
+            table = _read_freewrist_mcap(path)
+        else:
+            raise LogFormatError(f"{path}: an MCAP file without freewrist's /freewrist/tick topic: a ROS 2 recording "
+                                 "is read as its bag folder (with metadata.yaml)")
+    elif path.is_dir():
+        raise LogFormatError(f"{path}: a folder without metadata.yaml: not a ROS 2 bag")
+    else:
+        table = _read_csv(path)
+
+    names = {name: mapping.get(name, table.defaults.get(name, name)) for name in CANONICAL_COLUMNS}
+    present = {name for name, source in names.items() if source in table.columns}
+    if set(POSITION_COLUMNS) <= present:
+        kind, data_columns = "positions", POSITION_COLUMNS
+    elif set(JOINT_COLUMNS) <= present:
+        kind, data_columns = "joints", JOINT_COLUMNS
+    else:
+        closest = max((POSITION_COLUMNS, JOINT_COLUMNS), key=lambda cols: sum(c in present for c in cols))
+        missing = [names[c] if names[c] == c else f"{names[c]} (as {c})" for c in closest if c not in present]
+        have = ", ".join(list(table.columns)[:20])
+        raise LogFormatError(
+            f"{table.path}: {table.header_where}: the header must name the columns t, W_x, W_y, W_z, T_x, T_y, T_z "
+            f"(metres) or t, q1..q6 (radians), or --map them; missing column(s): {', '.join(missing)}"
+            + (f" (the log has: {have})" if table.format != "csv" else ""))
+    if TIME_COLUMN not in present:
+        raise LogFormatError(f"{table.path}: {table.header_where}: missing column(s): {names[TIME_COLUMN]} (time)"
+                             + ("" if names[TIME_COLUMN] == TIME_COLUMN else " (as t)"))
+    n_rows = len(table.where)
+    if n_rows < 2:
+        raise LogFormatError(f"{table.path}: {n_rows} data row(s) after the header ({table.header_where}): need at least 2")
+
+    t_source = names[TIME_COLUMN]
+    t_raw = _values(table, TIME_COLUMN, t_source)
+    data = np.column_stack([_values(table, c, names[c]) for c in data_columns])
+    dt_raw = np.diff(t_raw)
+    not_increasing = np.flatnonzero(dt_raw <= 0.0)
     if not_increasing.size:
         k = not_increasing[0] + 1
         raise LogFormatError(
-            f"{path}: line {lines[k]}, column 't': time {t[k]:.9g} s is not after {t[k - 1]:.9g} s "
-            f"(line {lines[k - 1]}): time must increase strictly"
+            f"{table.path}: {table.where[k]}, column {t_source!r}: time {t_raw[k]:.9g} is not after {t_raw[k - 1]:.9g} "
+            f"({table.where[k - 1]}): time must increase strictly"
         )
-
+    unit, unit_source = _time_unit(table, t_source, t_raw, time_unit)
+    # Relative to the first sample before scaling: epoch nanoseconds keep their precision.
+    t = (t_raw - t_raw[0]) * TIME_UNITS[unit]
+    dt = np.diff(t)
     warnings = []
+    if unit_source == "detected" and unit != "s":
+        warnings.append(f"time column {t_source!r} read as {unit} (detected from its median step "
+                        f"{np.median(dt_raw):.6g}: {np.median(dt) * 1e3:.3g} ms); --time-unit sets it")
+
+    locations = {c: names[c] for c in data_columns}
+    model = model or core.ApolloModel()
+    q = None
+    if kind == "joints":
+        scale = ANGLE_UNITS[angle_unit]
+        data = data * scale
+        q = data
+        lower = np.asarray(model.joint_position_min) - JOINT_LIMIT_MARGIN_RAD
+        upper = np.asarray(model.joint_position_max) + JOINT_LIMIT_MARGIN_RAD
+        for j, name in enumerate(JOINT_COLUMNS):
+            outside = np.flatnonzero((data[:, j] < lower[j]) | (data[:, j] > upper[j]))
+            if outside.size:
+                k = outside[0]
+                value = data[k, j] / scale
+                hint = (" — degrees? give --angle-unit deg" if angle_unit == "rad" and abs(value) > 2 * np.pi
+                        else "")
+                raise LogFormatError(
+                    f"{table.path}: {table.where[k]}, column {names[name]!r}: {value:.6g} {angle_unit} is outside "
+                    f"joint {j + 1}'s range [{np.degrees(lower[j] + JOINT_LIMIT_MARGIN_RAD):.0f}, "
+                    f"{np.degrees(upper[j] - JOINT_LIMIT_MARGIN_RAD):.0f}] deg{hint}")
+    else:
+        big = np.abs(data) > MAX_PLAUSIBLE_POSITION_M
+        if big.any():
+            k, j = np.argwhere(big)[0]
+            raise LogFormatError(
+                f"{table.path}: {table.where[k]}, column {names[data_columns[j]]!r}: {data[k, j]:.6g} is beyond "
+                f"{MAX_PLAUSIBLE_POSITION_M:g} m from the base: positions must be in metres (millimetres? divide by 1000)")
+
+    span = t[-1] - t[0]
+    if span / period_s + 1 > MAX_REPLAY_SAMPLES:
+        raise LogFormatError(
+            f"{table.path}: column {t_source!r}: the log spans {span:.6g} s ({unit}), more than "
+            f"{MAX_REPLAY_SAMPLES * period_s / 3600:.0f} hours at {period_s * 1e3:g} ms per sample: is the time unit right? "
+            "give --time-unit")
+
+    if kind == "joints":
+        kinematics = core.Kinematics(model)
+        O_W = np.asarray(kinematics.wrist_positions(data))
+        O_T = np.asarray(kinematics.tip_positions(data))
+    else:
+        O_W, O_T = data[:, :3].copy(), data[:, 3:].copy()
+        if set(JOINT_COLUMNS) <= present:  # the joints beside W and T (freewrist's logs): kept for drawing the robot
+            try:
+                q = np.column_stack([_values(table, c, names[c]) for c in JOINT_COLUMNS]) * ANGLE_UNITS[angle_unit]
+            except LogFormatError:
+                q = None
+    speed = np.linalg.norm(np.diff(O_W, axis=0), axis=1) / dt
+    fast = np.flatnonzero(speed > MAX_PLAUSIBLE_WRIST_SPEED_M_S)
+    if fast.size:
+        k = fast[0] + 1
+        raise LogFormatError(
+            f"{table.path}: {table.where[k]}: W moves {speed[k - 1]:.3g} m/s since {table.where[k - 1]} "
+            f"(column {t_source!r} read as {unit}): more than {MAX_PLAUSIBLE_WRIST_SPEED_M_S:g} m/s — is the time "
+            "unit right (--time-unit)?")
+
+    modes = None
+    if "mode" in present:
+        modes = _values(table, "mode", names["mode"], numeric=False)
+
     source_period = {"median": float(np.median(dt)), "min": float(dt.min()), "max": float(dt.max())}
     regular = bool(np.max(np.abs(dt - period_s)) <= PERIOD_TOLERANCE * period_s)
     resampled = False
@@ -171,27 +433,23 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True) -> ReplayL
             f" max {source_period['max'] * 1e3:.3g} ms), not the estimators' {period_s * 1e3:g} ms"
         )
         if resample:
-            n = int(np.floor((t[-1] - t[0]) / period_s + 1e-9)) + 1
+            n = int(np.floor(span / period_s + 1e-9)) + 1
             if n < 2:
-                raise LogFormatError(f"{path}: the log lasts {t[-1] - t[0]:.3g} s: shorter than two {period_s} s periods")
-            t_new = t[0] + period_s * np.arange(n)
-            data = np.column_stack([np.interp(t_new, t, column) for column in data.T])
+                raise LogFormatError(f"{table.path}: the log lasts {span:.3g} s: shorter than two {period_s} s periods")
+            t_new = period_s * np.arange(n)
+            if modes is not None:  # the mode in force at each new sample (the last recorded one)
+                modes = modes[np.searchsorted(t, t_new + 1e-12, side="right") - 1]
+            O_W = np.column_stack([np.interp(t_new, t, column) for column in O_W.T])
+            O_T = np.column_stack([np.interp(t_new, t, column) for column in O_T.T])
+            if q is not None:
+                q = np.column_stack([np.interp(t_new, t, column) for column in q.T])
             t = t_new
             resampled = True
             warnings.append(f"{described}: resampled to {n} samples every {period_s * 1e3:g} ms (linear interpolation)")
         else:
             warnings.append(f"{described}: used as recorded (--no-resample); r_eps and the gains are per sample")
-
-    if kind == "joints":
-        kinematics = core.Kinematics(core.ApolloModel())
-        O_W = np.asarray(kinematics.wrist_positions(data))
-        O_T = np.asarray(kinematics.tip_positions(data))
-    else:
-        O_W, O_T = data[:, :3].copy(), data[:, 3:].copy()
-        largest = max(np.abs(O_W).max(), np.abs(O_T).max())
-        if largest > MAX_PLAUSIBLE_POSITION_M:
-            warnings.append(f"positions reach {largest:.3g}: are they in metres?")
-    return ReplayLog(str(path), kind, t, O_W, O_T, len(rows), source_period, resampled, warnings)
+    return ReplayLog(str(path), kind, t, O_W, O_T, n_rows, source_period, resampled, warnings, table.format, unit,
+                     unit_source, angle_unit, locations | {TIME_COLUMN: t_source}, modes, q)
 
 
 # ------------------------------------------------------------------ estimation
@@ -250,6 +508,25 @@ class ReplayResult:
     I_T: np.ndarray
     estimators: dict  # name -> estimator (final state)
     results: dict  # name -> ReconstructionResult
+
+    def to_dataframe(self):
+        """One row per sample: t (s), the insertion-frame W and T (I_W_x .. I_T_z, m),
+        the mode when recorded, and per estimator <name>_error_m (a posteriori,
+        |T - T_rec|), <name>_error_apriori_m and <name>_status. Needs pandas."""
+        pd = _pandas()
+        data = {"t": self.log.t}
+        for i, axis in enumerate("xyz"):
+            data[f"I_W_{axis}"] = self.I_W[:, i]
+        for i, axis in enumerate("xyz"):
+            data[f"I_T_{axis}"] = self.I_T[:, i]
+        if self.log.modes is not None:
+            data["mode"] = self.log.modes
+        names = {int(v): v.name for v in core.EstimatorStatus.__members__.values()}
+        for name, result in self.results.items():
+            data[f"{name}_error_m"] = np.linalg.norm(result.error, axis=1)
+            data[f"{name}_error_apriori_m"] = np.linalg.norm(result.error_apriori, axis=1)
+            data[f"{name}_status"] = [names[int(v)] for v in np.asarray(result.status)]
+        return pd.DataFrame(data)
 
 
 def run_replay(log: ReplayLog, names, J0=None, up=(0.0, 0.0, 1.0), **params) -> ReplayResult:
@@ -316,13 +593,13 @@ def statistics_document(replay: ReplayResult) -> dict:
     return document
 
 
-def plot_figure7(replay: ReplayResult, path) -> None:
+def plot_figure7(replay: ReplayResult, path=None, fig=None):
     """Measured W (green) and T (red), reconstructed T (blue) per axis of the
-    insertion frame, and the reconstruction error over time; one row per estimator."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    insertion frame, and the reconstruction error over time; one row per
+    estimator; the modes the log records (FREE, LOCKED, ADJUSTMENT) shaded.
+    Draws into fig (a Figure or SubFigure) or a new Figure, saves it to path
+    when given, returns it (freewrist.plotting: no pyplot, no backend switch)."""
+    from . import plotting
 
     t = replay.log.t - replay.log.t[0]
     names = list(replay.results)
@@ -330,11 +607,15 @@ def plot_figure7(replay: ReplayResult, path) -> None:
     # (T sits a probe length L further along y).
     W = (replay.I_W - replay.I_W[0]) * 1e3
     T = (replay.I_T - replay.I_T[0]) * 1e3
-    fig, axes = plt.subplots(len(names), 4, figsize=(17, 3.2 * len(names)), squeeze=False, sharex=True)
+    fig = plotting.new_figure((17, 3.2 * len(names) + 0.6), fig)
+    axes = np.atleast_2d(fig.subplots(len(names), 4, squeeze=False, sharex=True))
+    modes = replay.log.modes
     for row, name in enumerate(names):
         result = replay.results[name]
         for axis in range(3):
             ax = axes[row, axis]
+            if modes is not None:
+                plotting.shade_modes(ax, t, modes, label=row == 0 and axis == 0)
             ax.plot(t, W[:, axis], color="tab:green", lw=1.0, label="W measured")
             ax.plot(t, T[:, axis], color="tab:red", lw=1.2, label="T measured")
             ax.plot(t, (result.T_rec[:, axis] - replay.I_T[0, axis]) * 1e3, color="tab:blue", lw=1.0, ls="--",
@@ -344,6 +625,8 @@ def plot_figure7(replay: ReplayResult, path) -> None:
             if row == 0 and axis == 0:
                 ax.legend(fontsize=8, loc="best")
         ax = axes[row, 3]
+        if modes is not None:
+            plotting.shade_modes(ax, t, modes, label=False)
         s, sa = result.statistics, result.statistics_apriori
         ax.plot(t, np.linalg.norm(result.error, axis=1) * 1e3, color="tab:blue", lw=1.0,
                 label=f"a posteriori {s.mean * 1e3:.3f} ± {s.std * 1e3:.3f} mm")
@@ -354,10 +637,11 @@ def plot_figure7(replay: ReplayResult, path) -> None:
         ax.legend(fontsize=8, loc="upper left")
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
-    fig.suptitle(f"freewrist replay {Path(replay.log.path).name}: measured vs reconstructed tip (insertion frame)")
+    shaded = "" if modes is None else " (shaded: the recorded mode)"
+    fig.suptitle(f"freewrist replay {Path(replay.log.path).name}: measured vs reconstructed tip (insertion frame)"
+                 f"{shaded}")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return plotting.save(fig, path)
 
 
 def format_summary(replay: ReplayResult, out_dir) -> str:
@@ -387,7 +671,11 @@ def _command(args) -> int:
         for n in ESTIMATOR_NAMES if name == "all" else [name]:
             if n not in names:
                 names.append(n)
-    log = read_log(args.log, resample=not args.no_resample)
+    log = read_log(args.log, resample=not args.no_resample, mapping=parse_mapping(args.map),
+                   time_unit=args.time_unit, angle_unit=args.angle_unit, topic=args.topic)
+    if log.format != "csv" or log.time_unit_source != "given":
+        print(f"freewrist replay: {log.format} log, {log.kind}, time from {log.columns['t']!r} in {log.time_unit} "
+              f"({log.time_unit_source})", file=sys.stderr)
     for warning in log.warnings:
         print(f"freewrist replay: warning: {warning}", file=sys.stderr)
     params = {
@@ -406,9 +694,14 @@ def _command(args) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / "statistics.json", "w", encoding="utf-8") as f:
         json.dump(statistics_document(replay), f, indent=2)
-    if not args.no_plot:
-        plot_figure7(replay, out_dir / "figure7.png")
     print(format_summary(replay, out_dir))
+    if not args.no_plot:
+        from .plotting import PlottingUnavailable
+
+        try:
+            plot_figure7(replay, out_dir / "figure7.png")
+        except PlottingUnavailable as error:
+            print(f"freewrist replay: no figure: {error}", file=sys.stderr)
     return 0
 
 
@@ -418,7 +711,15 @@ def register(subparsers) -> None:
         help="run estimators of J over a recorded log (W, T or joint angles) and score the reconstruction",
         description=__doc__.split("\n\n")[0],
     )
-    parser.add_argument("log", metavar="LOG.csv", help="CSV with a header: t,W_x..T_z (m) or t,q1..q6 (rad)")
+    parser.add_argument("log", metavar="LOG",
+                        help="a CSV file (t,W_x..T_z in m or t,q1..q6), a freewrist MCAP log, or a ROS 2 bag folder")
+    parser.add_argument("--map", action="append", metavar="NAME=COLUMN",
+                        help="the log's column (or ROS 2 joint name) for t, W_x..T_z, q1..q6 or mode (repeatable)")
+    parser.add_argument("--time-unit", choices=list(TIME_UNITS),
+                        help="unit of the time column (default: the format's, the column name's suffix, or detected)")
+    parser.add_argument("--angle-unit", choices=list(ANGLE_UNITS), default="rad",
+                        help="unit of the joint angles (default rad)")
+    parser.add_argument("--topic", help="the JointState topic of a ROS 2 bag (default: its only one)")
     parser.add_argument("--estimator", action="append", choices=ESTIMATOR_NAMES + ["all"], metavar="NAME",
                         help=f"estimator to run (repeatable; {', '.join(ESTIMATOR_NAMES)} or all;"
                              f" default: {' and '.join(DEFAULT_ESTIMATORS)})")

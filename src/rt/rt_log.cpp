@@ -1,17 +1,22 @@
 #include "freewrist/rt/rt_log.hpp"
 
+#include "freewrist/rt/rt_mcap.hpp"
+
 #include <cerrno>
 #include <cstring>
 #include <sstream>
 
 namespace freewrist {
 
-void RtLogRecord::set(double t, double t_wake, double latency, double compute, const TickRecord& record) noexcept {
+void RtLogRecord::set(double t, double t_wake, double latency, double compute, const TickRecord& record,
+                      const JacobianEstimator* attached) noexcept {
   t_s = t;
   t_wake_s = t_wake;
   latency_us = latency;
   compute_us = compute;
   tick = record;
+  has_estimator = attached != nullptr;
+  if (attached) estimator = attached->health();
 }
 
 const char* rt_log_header() noexcept {
@@ -110,11 +115,21 @@ void LogWriter::close() {
   file_ = nullptr;
 }
 
+void LogWriter::attach_mcap(std::unique_ptr<RtMcapLog> mcap) { mcap_ = std::move(mcap); }
+
+bool LogWriter::finish() {
+  if (!mcap_) return true;
+  const bool ok = mcap_->close();
+  mcap_.reset();
+  return ok;
+}
+
 std::size_t LogWriter::drain() {
   std::size_t handled = 0;
   RtEvent event;
   while (events_.try_pop(event)) {
     if (console_) std::fprintf(console_, "%s\n", format_rt_event(event).c_str());
+    if (mcap_) mcap_->write(event);
     ++handled;
   }
   if (console_ && handled) std::fflush(console_);
@@ -129,6 +144,10 @@ std::size_t LogWriter::drain() {
         fail("writing", errno);
       else
         ++pending;
+    }
+    if (mcap_) {
+      mcap_->write(record);
+      if (!file_) ++records_written_;  // an MCAP log alone: its records
     }
     ++handled;
   }

@@ -1,6 +1,7 @@
 #include "freewrist/rt/rt_runner.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <ctime>
 #include <sstream>
@@ -290,7 +291,7 @@ struct Loop {
       last_move = tick.move;
       if (k >= next_log) {
         record.set(t_sched, static_cast<double>(wake - t0) * 1e-9, static_cast<double>(wake - deadline) * 1e-3,
-                   static_cast<double>(done - wake) * 1e-3, tick);
+                   static_cast<double>(done - wake) * 1e-3, tick, supervisor.estimator());
         records.try_push(record);
         while (next_log <= k) next_log += decimation;
       }
@@ -349,6 +350,13 @@ RtReport run_session(RtPlant& plant, Supervisor& supervisor, const SessionScript
   std::unique_ptr<LogWriter> writer;
   try {
     writer = std::make_unique<LogWriter>(records, events, options.log_path, options.log_comment, options.console);
+    if (!options.mcap_path.empty()) {
+      const std::uint64_t epoch_ns = static_cast<std::uint64_t>(
+          std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+              .count());
+      writer->attach_mcap(std::make_unique<RtMcapLog>(options.mcap_path, options.model, options.mcap_scene,
+                                                      options.log_comment, epoch_ns));
+    }
   } catch (const ConfigError& e) {
     report.error = e.what();
     report.exit_code = kRtExitLogFailed;
@@ -376,8 +384,11 @@ RtReport run_session(RtPlant& plant, Supervisor& supervisor, const SessionScript
   if (!warned)
     for (const std::string& w : report.realtime.warnings) std::fprintf(stderr, "freewrist-rt: warning: %s\n", w.c_str());
   writer->drain();
+  const bool mcap_whole = writer->finish();
   writer->close();
   report.log_error = writer->error();
+  if (!mcap_whole && report.log_error.empty())
+    report.log_error = "writing the MCAP log '" + options.mcap_path + "' failed";
   report.period = loop.period.summary();
   report.latency = loop.latency.summary();
   report.compute = loop.compute.summary();

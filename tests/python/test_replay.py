@@ -5,6 +5,7 @@ malformed logs named by line and column (exit code 2)."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -159,10 +160,163 @@ def test_irregular_period_is_resampled_with_a_warning(tmp_path, capsys):
     assert not kept.resampled and len(kept) == 500 and "as recorded" in kept.warnings[0]
 
 
-def test_log_in_millimetres_is_flagged(tmp_path):
+def test_log_in_millimetres_is_refused_naming_the_column_and_the_value(tmp_path, capsys):
     t, O_W, O_T = probe_through_pivot(n=100)
     path = write_csv(tmp_path / "mm.csv", ["t", "W_x", "W_y", "W_z", "T_x", "T_y", "T_z"], [t, O_W * 1e3, O_T * 1e3])
-    assert any("metres" in w for w in replay.read_log(path).warnings)
+    with pytest.raises(replay.LogFormatError, match=r"line 2, column 'W_x': 300 is beyond 5 m .* metres"):
+        replay.read_log(path)
+    code, _, stderr = run_cli(["replay", str(path), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "Traceback" not in stderr and "'W_x'" in stderr
+
+
+def test_nanosecond_time_is_detected_not_a_terabyte_resample(tmp_path, capsys):
+    """ROS 2 writes epoch nanoseconds: the median step 1e7 is 10 ms only in ns."""
+    t, O_W, O_T = probe_through_pivot(n=300)
+    stamps = 1_734_000_000_000_000_000 + np.round(t * 1e9).astype(np.int64)
+    path = tmp_path / "ns.csv"
+    with open(path, "w") as f:
+        f.write("t,W_x,W_y,W_z,T_x,T_y,T_z\n")
+        for k in range(len(t)):
+            f.write(f"{stamps[k]}," + ",".join(repr(float(v)) for v in [*O_W[k], *O_T[k]]) + "\n")
+    log = replay.read_log(path)
+    assert log.time_unit == "ns" and log.time_unit_source == "detected" and not log.resampled
+    assert len(log) == 300 and any("read as ns" in w for w in log.warnings)
+    np.testing.assert_allclose(log.t, t, atol=1e-6)  # epoch ns minus the first: float64 keeps ~0.2 us
+    reference = replay.read_log(positions_log(tmp_path, n=300)[0])
+    np.testing.assert_allclose(log.O_T, reference.O_T)
+    code, stdout, stderr = run_cli(["replay", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys)
+    assert code == 0 and "in ns (detected)" in stderr
+    # the same file said to be in seconds: a 54-year log is refused, not allocated
+    with pytest.raises(replay.LogFormatError, match=r"column 't': the log spans .* hours .* --time-unit"):
+        replay.read_log(path, time_unit="s")
+
+
+@pytest.mark.parametrize("unit,scale,name", [("ms", 1e3, "t"), ("us", 1e6, "t"), ("ms", 1e3, "time_ms"),
+                                             ("ns", 1e9, "stamp_ns"), ("s", 1.0, "t_s")])
+def test_time_units_given_named_or_detected_give_the_same_log(tmp_path, unit, scale, name):
+    t, O_W, O_T = probe_through_pivot(n=200)
+    path = write_csv(tmp_path / "u.csv", [name, "W_x", "W_y", "W_z", "T_x", "T_y", "T_z"], [t * scale, O_W, O_T])
+    mapping = {} if name == "t" else {"t": name}
+    log = replay.read_log(path, mapping=mapping)
+    assert log.time_unit == unit and log.time_unit_source == ("detected" if name == "t" else "column name")
+    given = replay.read_log(path, mapping=mapping, time_unit=unit)
+    assert given.time_unit_source == "given"
+    for read in (log, given):
+        np.testing.assert_allclose(read.t, t, atol=1e-12)
+        assert not read.resampled and len(read) == 200
+
+
+def test_a_wrong_time_unit_is_refused_by_the_wrist_speed(tmp_path):
+    t, O_W, O_T = probe_through_pivot(n=100)
+    path = write_csv(tmp_path / "s.csv", ["t", "W_x", "W_y", "W_z", "T_x", "T_y", "T_z"], [t, O_W, O_T])
+    with pytest.raises(replay.LogFormatError, match=r"W moves .* m/s .* read as us.*--time-unit"):
+        replay.read_log(path, time_unit="us")
+
+
+def test_no_plausible_period_asks_for_the_unit(tmp_path):
+    t, O_W, O_T = probe_through_pivot(n=50)
+    path = write_csv(tmp_path / "slow.csv", ["t", "W_x", "W_y", "W_z", "T_x", "T_y", "T_z"], [t * 1e12, O_W, O_T])
+    with pytest.raises(replay.LogFormatError, match="no sample period .* give --time-unit"):
+        replay.read_log(path)
+
+
+def joints_log(tmp_path, name, degrees=False, header=None, n=300):
+    t = np.arange(n) * 0.01
+    q = np.tile(fw.nominal_joints(), (n, 1))
+    q[:, 0] += 0.05 * np.sin(1.3 * t)
+    q[:, 1] += 0.04 * np.sin(0.7 * t + 0.3)
+    q[:, 4] += 0.02 * np.cos(1.7 * t)
+    values = np.degrees(q) if degrees else q
+    return write_csv(tmp_path / name, header or ["t", "q1", "q2", "q3", "q4", "q5", "q6"], [t, values]), q
+
+
+def test_degrees_are_refused_naming_the_column_and_the_value_unless_said(tmp_path, capsys):
+    rad, q = joints_log(tmp_path, "rad.csv")
+    deg, _ = joints_log(tmp_path, "deg.csv", degrees=True)
+    with pytest.raises(replay.LogFormatError,
+                       match=r"line 2, column 'q2': 40 rad is outside joint 2's range \[-120, 120\] deg .*--angle-unit deg"):
+        replay.read_log(deg)
+    code, _, stderr = run_cli(["replay", str(deg), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "Traceback" not in stderr and "--angle-unit deg" in stderr
+    a, b = replay.read_log(rad), replay.read_log(deg, angle_unit="deg")
+    np.testing.assert_allclose(b.O_T, a.O_T, atol=1e-12)
+    code, stdout, _ = run_cli(["replay", str(deg), "--angle-unit", "deg", "--out", str(tmp_path / "d"), "--no-plot"],
+                              capsys)
+    assert code == 0
+    # a radian value beyond a joint's stop (no unit mix-up: no degree hint)
+    q_bad = q.copy()
+    q_bad[5, 2] = -2.6
+    bad = write_csv(tmp_path / "stop.csv", ["t", "q1", "q2", "q3", "q4", "q5", "q6"], [np.arange(len(q)) * 0.01, q_bad])
+    with pytest.raises(replay.LogFormatError, match=r"line 7, column 'q3': -2.6 rad is outside joint 3's range") as info:
+        replay.read_log(bad)
+    assert "degrees" not in str(info.value)
+
+
+def test_columns_mapped_by_name(tmp_path, capsys):
+    header = ["stamp_ms", "shoulder_yaw", "shoulder_pitch", "elbow", "wrist_a", "wrist_b", "wrist_c"]
+    t = np.arange(300) * 10.0
+    _, q = joints_log(tmp_path, "rad.csv")
+    path = write_csv(tmp_path / "named.csv", header, [t, q])
+    mapping = replay.parse_mapping([f"q{i + 1}={name}" for i, name in enumerate(header[1:])] + ["t=stamp_ms"])
+    log = replay.read_log(path, mapping=mapping)
+    assert log.kind == "joints" and log.time_unit == "ms" and log.columns["q3"] == "elbow"
+    np.testing.assert_allclose(log.O_T, replay.read_log(tmp_path / "rad.csv").O_T, atol=1e-15)
+    with pytest.raises(replay.LogFormatError, match=r"missing column\(s\): knee \(as q3\)"):
+        replay.read_log(path, mapping={**mapping, "q3": "knee"})
+    code, _, stderr = run_cli(["replay", str(path), "--map", "q9=x"], capsys)
+    assert code == 2 and "'q9' is not one of" in stderr
+    code, _, stderr = run_cli(["replay", str(path), "--map", "q1"], capsys)
+    assert code == 2 and "expected NAME=COLUMN" in stderr
+    args = ["replay", str(path), "--out", str(tmp_path / "o"), "--no-plot"]
+    for item in [f"q{i + 1}={name}" for i, name in enumerate(header[1:])] + ["t=stamp_ms"]:
+        args += ["--map", item]
+    code, _, stderr = run_cli(args, capsys)
+    assert code == 0, stderr
+
+
+def test_freewrist_mcap_and_ros2_bag_replay(tmp_path, capsys):
+    data = Path(__file__).resolve().parents[1] / "data" / "logs"
+    for log_path in [data / "rt_demo.mcap", data / "sim_session.mcap", data / "ros2_joint_states"]:
+        code, stdout, stderr = run_cli(["replay", str(log_path), "--out", str(tmp_path / log_path.stem), "--no-plot"],
+                                       capsys)
+        assert code == 0, stderr
+        document = json.loads((tmp_path / log_path.stem / "statistics.json").read_text())
+        assert document["log"]["kind"] in ("positions", "joints")
+        for entry in document["estimators"].values():
+            assert np.isfinite(entry["a_posteriori"]["mean_mm"])
+    with pytest.raises(replay.LogFormatError, match="a folder without metadata.yaml"):
+        replay.read_log(tmp_path)
+
+
+def test_modes_of_a_freewrist_log_are_shaded(tmp_path):
+    pytest.importorskip("matplotlib")
+    data = Path(__file__).resolve().parents[1] / "data" / "logs"
+    log = replay.read_log(data / "rt_demo.csv")
+    assert log.modes is not None and len(log.modes) == len(log)
+    assert {"FREE", "LOCKED"} <= set(log.modes)
+    result = replay.run_replay(log, ["broyden"])
+    fig = replay.plot_figure7(result)
+    labels = {p.get_label() for ax in fig.axes for p in ax.patches}
+    assert {"FREE", "LOCKED"} <= labels
+    spans = [p for p in fig.axes[0].patches if p.get_label() == "FREE"]
+    assert spans, "FREE is shaded"
+    import matplotlib
+
+    assert matplotlib.get_backend() == matplotlib.rcParams["backend"]  # nothing switched
+
+
+def test_dataframes(tmp_path):
+    pd = pytest.importorskip("pandas")
+    path, t, O_W, O_T = positions_log(tmp_path, n=200)
+    log = replay.read_log(path)
+    frame = log.to_dataframe()
+    assert isinstance(frame, pd.DataFrame) and list(frame.columns) == ["t"] + replay.POSITION_COLUMNS
+    np.testing.assert_array_equal(frame["T_y"], O_T[:, 1])
+    result = replay.run_replay(log, ["broyden", "fixed"])
+    df = result.to_dataframe()
+    assert len(df) == 200
+    np.testing.assert_allclose(df["broyden_error_m"], np.linalg.norm(result.results["broyden"].error, axis=1))
+    assert set(df["fixed_status"]) <= set(fw.EstimatorStatus.__members__)
 
 
 def test_comments_blank_lines_and_extra_columns_are_accepted(tmp_path):

@@ -21,6 +21,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <memory>
 #include <string>
 
 #include <Eigen/Core>
@@ -36,9 +37,13 @@ struct RtLogRecord {
   double latency_us = 0.0;  // t_wake - t
   double compute_us = 0.0;  // the tick's own duration
   TickRecord tick;          // what the supervisor saw and did (the columns after `fallback`)
+  bool has_estimator = false;  // an estimator is attached: estimator holds its health
+  EstimatorHealth estimator;
 
-  /// Fills the record from a tick (a copy: no allocation).
-  void set(double t, double t_wake, double latency_us, double compute_us, const TickRecord& tick) noexcept;
+  /// Fills the record from a tick and the estimator's health (nullptr: none).
+  /// Copies only: no allocation.
+  void set(double t, double t_wake, double latency_us, double compute_us, const TickRecord& tick,
+           const JacobianEstimator* estimator = nullptr) noexcept;
 };
 
 enum class RtEventKind : int {
@@ -66,8 +71,11 @@ int format_rt_log_row(const RtLogRecord& record, char* buffer, int size) noexcep
 /// One event as a line of text for the console ("[   1.000 s] mode FREE").
 std::string format_rt_event(const RtEvent& event);
 
+class RtMcapLog;  // rt/rt_mcap.hpp
+
 /// Pops records and events on its own (non-real-time) thread: records to a CSV
-/// file (none when the path is empty), events to a FILE* (stdout by default).
+/// file (none when the path is empty) and to an MCAP log (attach_mcap), events
+/// to a FILE* (stdout by default) and to the MCAP log.
 class LogWriter {
  public:
   /// Opens the log (ConfigError naming the path when it cannot) and writes the
@@ -81,6 +89,10 @@ class LogWriter {
   /// Writes what is waiting (events first); returns the number of records and
   /// events handled. The consumer side of both rings: one thread only.
   std::size_t drain();
+  /// Also writes records and events to this MCAP log (from the next drain).
+  void attach_mcap(std::unique_ptr<RtMcapLog> mcap);
+  /// Finishes the MCAP log (if any); false if one of its writes failed.
+  bool finish();
 
   /// Flushes and closes the log (the destructor does too); a failure is error().
   void close();
@@ -98,6 +110,7 @@ class LogWriter {
   std::string path_;
   std::FILE* file_ = nullptr;
   std::FILE* console_;
+  std::unique_ptr<RtMcapLog> mcap_;
   std::uint64_t records_written_ = 0;
   std::string error_;
   void fail(const char* what, int error_number);

@@ -38,6 +38,7 @@
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/rt/latency_histogram.hpp"
 #include "freewrist/rt/realtime.hpp"
+#include "freewrist/rt/rt_mcap.hpp"
 
 namespace freewrist {
 
@@ -154,6 +155,11 @@ struct RtRunnerOptions {
   std::size_t event_ring_capacity = 256;
   /// Comment lines at the top of the log (run settings).
   std::string log_comment;
+  /// The MCAP log (rt/rt_mcap.hpp: Foxglove, freewrist replay); empty: none.
+  /// The same records as the CSV, the events, and the robot's frames from model.
+  std::string mcap_path;
+  McapScene mcap_scene;
+  ApolloModel model;
   /// Where events are printed while the session runs (nullptr: nowhere).
   std::FILE* console = stdout;
   /// Set by a signal handler to end the session early (checked every tick).

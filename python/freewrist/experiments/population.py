@@ -96,6 +96,10 @@ def random_patient_data(seed: int, *, rings=None, stiffness_n_m=None, tip_contac
     amplitude = float(rng.uniform(*ranges["breathing_amplitude_m"]))
     direction = rng.normal(size=3)
     direction /= np.linalg.norm(direction)
+    # The probe's mass properties are the robot's (ApolloModel.probe, one mass
+    # model), not the patient's: these two draws are no longer used, and kept so
+    # that a seed still draws the same patient as before.
+    rng.uniform(0.15, 0.35), rng.uniform(0.05, 0.10)
     raw = {
         "scenario": {"name": f"random_patient_{seed}",
                      "description": f"random patient {seed}: rings, tip contact, breathing and creep drawn"
@@ -104,7 +108,7 @@ def random_patient_data(seed: int, *, rings=None, stiffness_n_m=None, tip_contac
         "frame": {"wrist_to_origin_m": wrist_to_origin},
         "workspace": {"cone_half_angle_deg": 20.0, "max_depth_m": float(tip_depth + 0.05),
                       "tip_mobility_radius_m": 0.0},
-        "probe": {"mass_kg": float(rng.uniform(0.15, 0.35)), "com_from_wrist_m": float(rng.uniform(0.05, 0.10))},
+        "probe": {"weight_on_tissue": "moment", "source": "ApolloModel.probe"},
         "friction": {"coulomb_n": float(rng.uniform(0.1, 1.0)), "normal_coefficient": float(rng.uniform(0.0, 0.1))},
         "breathing": {"amplitude_m": (amplitude * direction).tolist(),
                       "frequency_hz": float(rng.uniform(*ranges["breathing_frequency_hz"])),

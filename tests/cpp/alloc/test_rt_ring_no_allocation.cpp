@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "alloc/alloc_counter.hpp"
+#include "freewrist/estimation/broyden_estimator.hpp"
 #include "freewrist/rt/rt_log.hpp"
 #include "freewrist/rt/spsc_ring.hpp"
 
@@ -22,6 +23,23 @@ TEST(NoAllocation, RingPushPopAndDropsAllocateNothing) {
   }
   EXPECT_EQ(counter.allocations(), 0u);
   EXPECT_GT(ring.dropped(), 0u);
+}
+
+// What the loop does every log_decimation ticks: fill a record from the tick
+// and the attached estimator's health (the MCAP log's estimator status).
+TEST(NoAllocation, FillingARecordWithTheEstimatorsHealthAllocatesNothing) {
+  BroydenEstimator estimator(paper_initial_J());
+  estimator.update(Eigen::Vector3d(1e-3, 0.0, 0.0), Eigen::Vector3d(-2e-4, 0.0, 0.0));
+  TickRecord tick;
+  tick.O_W = Eigen::Vector3d(0.2, 0.0, -0.1);
+  RtLogRecord record;
+  testing::AllocationCounter counter;
+  for (int k = 0; k < 1000; ++k) record.set(k * 1e-2, k * 1e-2, 5.0, 2.0, tick, k % 2 ? &estimator : nullptr);
+  EXPECT_EQ(counter.allocations(), 0u);
+  EXPECT_FALSE(record.has_estimator);
+  record.set(0.0, 0.0, 0.0, 0.0, tick, &estimator);
+  EXPECT_TRUE(record.has_estimator);
+  EXPECT_EQ(record.estimator.updates_applied, 1u);
 }
 
 }  // namespace
