@@ -55,6 +55,20 @@ def save(fig, path, dpi=110):
     return fig
 
 
+def figure_or_note(plot, data, path, command: str = "") -> bool:
+    """plot(data, path) when matplotlib is there; else one line on stderr saying
+    the figure was left out (the tables and JSON are written before). True if drawn."""
+    import sys
+
+    try:
+        plot(data, path)
+    except PlottingUnavailable as error:
+        print(f"freewrist {command}: {path.name if hasattr(path, 'name') else path} not drawn: {error}".replace("  ", " "),
+              file=sys.stderr)
+        return False
+    return True
+
+
 def mode_spans(t, modes):
     """[(start, end, mode)] of the runs of equal mode over t."""
     modes = np.asarray(modes)

@@ -593,12 +593,49 @@ def statistics_document(replay: ReplayResult) -> dict:
     return document
 
 
+def direction_changes(t, W, window_s: float = 0.2, min_turn_deg: float = 60.0, min_gap_s: float = 0.5) -> np.ndarray:
+    """Times where W's motion turns by more than min_turn_deg (the corners of a
+    protocol's path, the paper's markers in Figure 7): the direction of the
+    displacement over the next window_s against the one over the last, where
+    both move at least a fifth of the median such displacement; at least
+    min_gap_s apart."""
+    t, W = np.asarray(t, float), np.asarray(W, float)
+    if len(t) < 3:
+        return np.zeros(0)
+    step = max(1, int(round(window_s / np.median(np.diff(t)))))
+    if len(t) <= 2 * step:
+        return np.zeros(0)
+    before = W[step:-step] - W[:-2 * step]
+    after = W[2 * step:] - W[step:-step]
+    nb, na = np.linalg.norm(before, axis=1), np.linalg.norm(after, axis=1)
+    moving = (nb > 0.2 * np.median(nb)) & (na > 0.2 * np.median(na)) & (nb > 1e-6) & (na > 1e-6)
+    cos = np.einsum("ij,ij->i", before, after) / np.where(moving, nb * na, 1.0)
+    turning = moving & (cos < np.cos(np.radians(min_turn_deg)))
+    times, last = [], -np.inf
+    for k in np.flatnonzero(turning):
+        # the sharpest point of each turn
+        if t[k + step] - last >= min_gap_s:
+            times.append(t[k + step])
+            last = t[k + step]
+    return np.asarray(times)
+
+
+def _j_text(J) -> str:
+    J = np.asarray(J, float)
+    if np.allclose(J, np.diag(np.diag(J)), atol=1e-12):
+        return "diag(" + ", ".join(f"{v:.3g}" for v in np.diag(J)) + ")"
+    return "[" + "; ".join(", ".join(f"{v:.3g}" for v in row) for row in J) + "]"
+
+
 def plot_figure7(replay: ReplayResult, path=None, fig=None):
     """Measured W (green) and T (red), reconstructed T (blue) per axis of the
     insertion frame, and the reconstruction error over time; one row per
-    estimator; the modes the log records (FREE, LOCKED, ADJUSTMENT) shaded.
-    Draws into fig (a Figure or SubFigure) or a new Figure, saves it to path
-    when given, returns it (freewrist.plotting: no pyplot, no backend switch)."""
+    estimator, panels lettered (a), (b), ...; dotted lines where W's motion
+    changes direction (the paper's markers); the modes the log records (FREE,
+    LOCKED, ADJUSTMENT) shaded; a fixed estimator's J (the paper's Figure 8)
+    and every other's J0 in its row's first title. Draws into fig (a Figure or
+    SubFigure) or a new Figure, saves it to path when given, returns it
+    (freewrist.plotting: no pyplot, no backend switch)."""
     from . import plotting
 
     t = replay.log.t - replay.log.t[0]
@@ -607,39 +644,59 @@ def plot_figure7(replay: ReplayResult, path=None, fig=None):
     # (T sits a probe length L further along y).
     W = (replay.I_W - replay.I_W[0]) * 1e3
     T = (replay.I_T - replay.I_T[0]) * 1e3
-    fig = plotting.new_figure((17, 3.2 * len(names) + 0.6), fig)
+    turns = direction_changes(t, replay.I_W)
+    fig = plotting.new_figure((17, 3.4 * len(names) + 0.8), fig)
     axes = np.atleast_2d(fig.subplots(len(names), 4, squeeze=False, sharex=True))
     modes = replay.log.modes
+    letters = iter("abcdefghijklmnopqrstuvwxyz" * 4)
+
+    def decorate(ax, first):
+        if modes is not None:
+            plotting.shade_modes(ax, t, modes, label=first)
+        for k, turn in enumerate(turns):
+            ax.axvline(turn, color="0.35", lw=0.7, ls=":", zorder=1,
+                       label="direction change" if first and k == 0 else None)
+        ax.text(0.01, 0.97, f"({next(letters)})", transform=ax.transAxes, fontsize=10, fontweight="bold",
+                va="top", ha="left")
+
     for row, name in enumerate(names):
         result = replay.results[name]
+        estimator = replay.estimators[name]
+        fixed = type(estimator).__name__ == "FixedEstimator"
+        about_j = f"J = {_j_text(estimator.J)}" if fixed else f"J0 = {_j_text(estimator.J0)}"
         for axis in range(3):
             ax = axes[row, axis]
-            if modes is not None:
-                plotting.shade_modes(ax, t, modes, label=row == 0 and axis == 0)
+            decorate(ax, row == 0 and axis == 0)
             ax.plot(t, W[:, axis], color="tab:green", lw=1.0, label="W measured")
             ax.plot(t, T[:, axis], color="tab:red", lw=1.2, label="T measured")
             ax.plot(t, (result.T_rec[:, axis] - replay.I_T[0, axis]) * 1e3, color="tab:blue", lw=1.0, ls="--",
                     label="T reconstructed")
             ax.set_ylabel(f"{'xyz'[axis]}_I - {'xyz'[axis]}_I(0) (mm)")
-            ax.set_title(f"{name}: {'xyz'[axis]} ({'along the probe' if axis == 1 else 'lateral'})", fontsize=9)
+            title = f"{name}: {'xyz'[axis]} ({'along the probe' if axis == 1 else 'lateral'})"
+            if axis == 0:
+                title += f", {about_j}"
+            ax.set_title(title, fontsize=9)
             if row == 0 and axis == 0:
-                ax.legend(fontsize=8, loc="best")
+                ax.legend(fontsize=7, loc="lower left", framealpha=0.7)
         ax = axes[row, 3]
-        if modes is not None:
-            plotting.shade_modes(ax, t, modes, label=False)
+        decorate(ax, False)
         s, sa = result.statistics, result.statistics_apriori
-        ax.plot(t, np.linalg.norm(result.error, axis=1) * 1e3, color="tab:blue", lw=1.0,
-                label=f"a posteriori {s.mean * 1e3:.3f} ± {s.std * 1e3:.3f} mm")
-        ax.plot(t, np.linalg.norm(result.error_apriori, axis=1) * 1e3, color="0.5", lw=0.8, alpha=0.8,
-                label=f"a priori {sa.mean * 1e3:.3f} ± {sa.std * 1e3:.3f} mm")
+        ax.plot(t, np.linalg.norm(result.error_apriori, axis=1) * 1e3, color="0.5", lw=0.8, alpha=0.8)
+        ax.plot(t, np.linalg.norm(result.error, axis=1) * 1e3, color="tab:blue", lw=1.0)
+        # The statistics in the title (no legend box over the a-priori curve's start).
+        ax.set_title(f"{name}: |ε_T|, a posteriori (blue) {s.mean * 1e3:.3f} ± {s.std * 1e3:.3f} mm,\n"
+                     f"a priori (grey) {sa.mean * 1e3:.3f} ± {sa.std * 1e3:.3f} mm", fontsize=9)
         ax.set_ylabel("|ε_T| (mm)")
-        ax.set_title(f"{name}: reconstruction error", fontsize=9)
-        ax.legend(fontsize=8, loc="upper left")
+        ax.set_ylim(bottom=0.0)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
-    shaded = "" if modes is None else " (shaded: the recorded mode)"
+    notes = []
+    if modes is not None:
+        notes.append("shaded: the recorded mode")
+    if len(turns):
+        notes.append("dotted: W changes direction")
     fig.suptitle(f"freewrist replay {Path(replay.log.path).name}: measured vs reconstructed tip (insertion frame)"
-                 f"{shaded}")
+                 + (f" ({'; '.join(notes)})" if notes else ""))
     fig.tight_layout()
     return plotting.save(fig, path)
 

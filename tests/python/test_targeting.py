@@ -111,10 +111,11 @@ def test_monte_carlo_accounts_for_every_move_and_its_boxes_show_their_n(tmp_path
             for r in rows:
                 assert r["outcome"] in targeting.OUTCOMES
                 assert bool(r["cause"]) == (r["outcome"] in ("ABORTED", "REFUSED"))
-    labels = monte_carlo.plot_monte_carlo(mc, tmp_path / "mc.png")
-    for law in monte_carlo.LAWS:
-        for name, label in zip(mc["estimators"], labels[law]):
-            assert label == f"{name}\nn = {mc['summary'][law][name]['done']}"
+    fig = monte_carlo.plot_monte_carlo(mc, tmp_path / "mc.png")
+    assert (tmp_path / "mc.png").exists()
+    for law, ax in zip(mc["laws"], fig.axes):
+        drawn = [tick.get_text() for tick in ax.get_xticklabels()]
+        assert drawn == [f"{name}\nn = {mc['summary'][law][name]['done']}" for name in mc["estimators"]]
     text = monte_carlo.monte_carlo_markdown(mc)
     assert "closed loop at T" in text and "within 0.5 mm / reachable" in text and "refused / reachable" in text
 

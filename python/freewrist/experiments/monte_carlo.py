@@ -349,15 +349,15 @@ def monte_carlo_markdown(mc: dict) -> str:
     return "\n".join(lines).rstrip()
 
 
-def plot_monte_carlo(mc: dict, path) -> dict:
-    """One box per estimator and law over its done moves, each labelled with its n; returns the labels."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_monte_carlo(mc: dict, path=None, fig=None):
+    """One box per estimator and law over its done moves, each labelled with its n.
+    Draws into fig or a new Figure, saves to path when given, returns the Figure
+    (freewrist.plotting: no pyplot, no backend switch)."""
+    from .. import plotting
 
     laws = mc["laws"]
-    fig, axes = plt.subplots(1, len(laws), figsize=(9 * len(laws), 4.5), squeeze=False)
+    fig = plotting.new_figure((9 * len(laws), 4.5), fig)
+    axes = fig.subplots(1, len(laws), squeeze=False)
     labels = {}
     for ax, law in zip(axes[0], laws):
         names = mc["estimators"]
@@ -377,19 +377,18 @@ def plot_monte_carlo(mc: dict, path) -> dict:
             ax.set_ylabel(f"max true tip error over the {HOLD_S:g} s hold (mm)")
             ax.set_title(f"Closed loop at T, {mc['patients']} patients ({mc['population']}): done moves (n)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return labels
+    return plotting.save(fig, path)
 
 
 def write_monte_carlo(mc: dict, out_dir: Path) -> list:
+    from .. import plotting
     from .targeting import _jsonable
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    plot_monte_carlo(mc, out_dir / "monte_carlo.png")
     (out_dir / "monte_carlo.json").write_text(json.dumps(_jsonable(mc), indent=2), encoding="utf-8")
     (out_dir / "monte_carlo.md").write_text(monte_carlo_markdown(mc) + "\n", encoding="utf-8")
-    return [out_dir / "monte_carlo.png"]
+    drawn = plotting.figure_or_note(plot_monte_carlo, mc, out_dir / "monte_carlo.png", command="monte-carlo")
+    return [out_dir / "monte_carlo.png"] if drawn else []
 
 
 def _command(args) -> int:

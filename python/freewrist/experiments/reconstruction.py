@@ -215,14 +215,13 @@ def ordering_checks(study: dict) -> dict:
     return {key: float(fixed / results[key].statistics.mean) for key in ("alam", "broyden")}
 
 
-def plot_centre_paths(paths: dict, path) -> None:
-    """Figure 13 style: the rotation centre in the insertion frame (lateral x vs depth y), per case."""
-    import matplotlib
+def plot_centre_paths(paths: dict, path=None, fig=None):
+    """Figure 13 style: the rotation centre in the insertion frame (lateral x vs
+    depth y), per case, equal axes. Returns the Figure (saved to path when given)."""
+    from .. import plotting
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(paths), figsize=(5.5 * len(paths), 5), squeeze=False)
+    fig = plotting.new_figure((5.5 * len(paths), 5), fig)
+    axes = fig.subplots(1, len(paths), squeeze=False)
     for ax, (title, centre) in zip(axes[0], paths.items()):
         c = centre["I_centre"] * 1e3
         ax.plot(c[:, 0], c[:, 1], color="0.7", lw=0.8)
@@ -232,10 +231,10 @@ def plot_centre_paths(paths: dict, path) -> None:
         ax.set_ylabel("y_I, depth from the orifice rest point (mm)")
         ax.set_title(f"{title} ({centre['scenario']})\nextent {centre['extent_mm']:.1f} mm,"
                      f" moved {centre['moved_mm']:.2f} mm", fontsize=10)
+        ax.set_aspect("equal", adjustable="datalim")
     fig.suptitle("Instantaneous centre of rotation of the probe (cf. the paper's Figure 13)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return plotting.save(fig, path)
 
 
 def _subset(result: replay.ReplayResult, keys) -> replay.ReplayResult:
@@ -294,20 +293,23 @@ def explanation(study: dict, ablation: list | None = None) -> str:
 
 
 def write_outputs(study: dict, out_dir: Path, ablation: list | None = None) -> dict:
+    from .. import plotting
+
     out_dir.mkdir(parents=True, exist_ok=True)
-    figures = {}
+    figures, drawings = {}, {}
     for name, movement in study["movements"].items():
         slug = name.replace(" ", "")
         figures[f"figure7_{slug}"] = out_dir / f"figure7_{slug}.png"
-        replay.plot_figure7(_subset(movement.replay, ["alam", "broyden"]), figures[f"figure7_{slug}"])
+        drawings[f"figure7_{slug}"] = (replay.plot_figure7, _subset(movement.replay, ["alam", "broyden"]))
         np.savetxt(out_dir / f"{slug}.csv",
                    np.column_stack([movement.recording.t, movement.recording.O_W, movement.recording.O_T]),
                    delimiter=",", header=",".join([replay.TIME_COLUMN] + replay.POSITION_COLUMNS), comments="")
     figures["figure8_fixed_lever_arm"] = out_dir / "figure8_fixed_lever_arm.png"
-    replay.plot_figure7(_subset(study["movements"]["movement 2"].replay, ["fixed"]), figures["figure8_fixed_lever_arm"])
+    drawings["figure8_fixed_lever_arm"] = (replay.plot_figure7, _subset(study["movements"]["movement 2"].replay,
+                                                                         ["fixed"]))
     figures["figure13_rotation_centre"] = out_dir / "figure13_rotation_centre.png"
-    plot_centre_paths({"movement 2 sweep": study["sweep_centre"], "creep, W held off-centre": study["creep"]},
-                      figures["figure13_rotation_centre"])
+    drawings["figure13_rotation_centre"] = (plot_centre_paths, {"movement 2 sweep": study["sweep_centre"],
+                                                                "creep, W held off-centre": study["creep"]})
 
     document = {
         "movements": {name: replay.statistics_document(m.replay) for name, m in study["movements"].items()},
@@ -336,6 +338,10 @@ def write_outputs(study: dict, out_dir: Path, ablation: list | None = None) -> d
         "Figures: " + ", ".join(f"{p.name}" for p in figures.values()),
     ])
     (out_dir / "reconstruction.md").write_text(markdown + "\n", encoding="utf-8")
+    # The figures last: without matplotlib the tables and JSON above are written all the same.
+    for key, (plot, data) in drawings.items():
+        if not plotting.figure_or_note(plot, data, figures[key], command="reconstruction"):
+            del figures[key]
     return {"markdown": markdown, "figures": figures}
 
 

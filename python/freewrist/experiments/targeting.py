@@ -638,14 +638,14 @@ def _centre_path(rig: TargetingRig, trajectory, every: int = 100) -> np.ndarray:
 _COLOURS = {"fixed-rcm": "tab:orange", "broyden": "tab:blue", "fixed-0.8": "tab:red", "alam": "tab:purple"}
 
 
-def plot_figure11(results: dict, path) -> None:
-    import matplotlib
+def plot_figure11(results: dict, path=None, ax=None):
+    """The Figure-11 bars (error at T of each move; moves not done have no bar).
+    Draws on ax or a new Figure, saves to path when given, returns the Figure
+    (freewrist.plotting: no pyplot, no backend switch)."""
+    from .. import plotting
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    fig, ax = plotting.axes_figure(ax, (12, 4))
     names = list(results["figure11"])
-    fig, ax = plt.subplots(figsize=(12, 4))
     width = 0.8 / len(names)
     for i, name in enumerate(names):
         moves = results["figure11"][name]["moves"]
@@ -662,41 +662,62 @@ def plot_figure11(results: dict, path) -> None:
     ax.set_title("Open-loop targeting (Eq. 4) on the bench (cf. the paper's Figure 11)")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return plotting.save(fig, path)
 
 
-def plot_closed_loop(results: dict, path) -> None:
-    import matplotlib
+def plot_closed_loop(results: dict, path=None, fig=None):
+    """(a) time to 0.5 mm of each closed-loop move per J model, a move that
+    timed out drawn hatched at its duration and labelled TIMEOUT; (b) the
+    instantaneous rotation centre the updated J sees (cf. the paper's
+    Figure 13), equal aspect over at least a 2 cm square so its '2 cm area'
+    reads off the axes. Returns the Figure (saved to path when given)."""
+    from .. import plotting
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    fig = plotting.new_figure((13, 5.2), fig)
+    a, b = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.25, 1.0]})
     names = results["models"]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5))
     width = 0.8 / len(names)
+    timeouts = 0
     for i, name in enumerate(names):
         moves = results[name]["moves"]
         x = np.arange(len(moves)) + (i - (len(names) - 1) / 2) * width
-        a.bar(x, [m["time_to_half_mm_s"] if m["outcome"] in DONE else 0.0 for m in moves], width,
-              color=_COLOURS.get(name, "tab:green"), label=name)
+        colour = _COLOURS.get(name, "tab:green")
+        times = [m["time_to_half_mm_s"] if m["outcome"] in DONE and np.isfinite(m["time_to_half_mm_s"]) else 0.0
+                 for m in moves]
+        a.bar(x, times, width, color=colour, label=name)
+        for xi, m in zip(x, moves):
+            if m["outcome"] == "TIMEOUT" or (m["outcome"] in DONE and not np.isfinite(m["time_to_half_mm_s"])):
+                a.bar(xi, m["duration_s"], width, color="none", edgecolor=colour, hatch="//", lw=1.0,
+                      label="TIMEOUT: never within 0.5 mm (bar = its duration)" if timeouts == 0 else None)
+                a.annotate("TIMEOUT", (xi, m["duration_s"]), xytext=(0, 3), textcoords="offset points",
+                           ha="center", fontsize=7, rotation=90, color=colour)
+                timeouts += 1
     a.set_xticks(np.arange(len(results[names[0]]["moves"])))
     a.set_xticklabels([f"target {m['target']}" for m in results[names[0]]["moves"]])
     a.set_ylabel("time to |T - T_d| < 0.5 mm (s)")
-    a.set_title(f"Closed loop at T (Eq. 18): the updated J converges {results['speedup']:.1f}x faster")
-    a.legend()
+    a.set_title(f"(a) time to 0.5 mm: the updated J converges {results['speedup']:.1f}x faster", fontsize=10)
+    a.legend(fontsize=8)
     c = results["broyden"]["centres"] * 1e3 if "broyden" in results else np.zeros((0, 3))
     if len(c):
         sc = b.scatter(c[:, 0], c[:, 1], c=np.arange(len(c)), cmap="viridis", s=8)
-        fig.colorbar(sc, ax=b, label="sample (10 Hz, moves in sequence)")
+        fig.colorbar(sc, ax=b, label="sample (10 Hz, moves in sequence)", shrink=0.85)
+        centre = np.median(c[:, :2], axis=0)
+        half = max(10.0, 1.05 * float(np.max(np.abs(c[:, :2] - centre))))
+        b.set_xlim(centre[0] - half, centre[0] + half)
+        b.set_ylim(centre[1] - half, centre[1] + half)
+        span = np.ptp(c[:, :2], axis=0)
+        b.text(0.02, 0.02, f"spread: {span[0]:.1f} mm (x_I) by {span[1]:.1f} mm (y_I)", transform=b.transAxes,
+               fontsize=8, va="bottom")
+    b.set_aspect("equal", adjustable="box")
+    b.grid(True, lw=0.4, alpha=0.5)
     b.set_xlabel("x_I of the rotation centre (mm)")
     b.set_ylabel("y_I, depth from the orifice rest point (mm)")
     fixed = results["fixed-rcm"]["centres"] if "fixed-rcm" in results else np.zeros((0, 3))
-    depth = f"; the fixed RCM J puts it at y_I = {np.median(fixed[:, 1]) * 1e3:.0f} mm" if len(fixed) else ""
-    b.set_title(f"Instantaneous rotation centre seen by the updated J (cf. Figure 13){depth}", fontsize=9)
+    depth = f"\n(the fixed RCM J puts it at y_I = {np.median(fixed[:, 1]) * 1e3:.0f} mm)" if len(fixed) else ""
+    b.set_title(f"(b) rotation centre seen by the updated J, equal axes{depth}", fontsize=10)
+    fig.suptitle("Closed loop at T (Eq. 18), updated vs fixed J (cf. the paper's Figure 13)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return plotting.save(fig, path)
 
 
 def targeting_markdown(results: dict) -> str:
@@ -768,17 +789,21 @@ def _jsonable(results):
 
 def write_targeting(results: dict, out_dir: Path) -> list:
     out_dir.mkdir(parents=True, exist_ok=True)
-    plot_figure11(results, out_dir / "figure11_targeting.png")
     (out_dir / "targeting.json").write_text(json.dumps(_jsonable(results), indent=2), encoding="utf-8")
     (out_dir / "targeting.md").write_text(targeting_markdown(results) + "\n", encoding="utf-8")
+    from .. import plotting
+
+    plotting.figure_or_note(plot_figure11, results, out_dir / "figure11_targeting.png", command="targeting")
     return [out_dir / "figure11_targeting.png"]
 
 
 def write_closed_loop(results: dict, out_dir: Path) -> list:
     out_dir.mkdir(parents=True, exist_ok=True)
-    plot_closed_loop(results, out_dir / "figure13_closed_loop.png")
     (out_dir / "closed_loop.json").write_text(json.dumps(_jsonable(results), indent=2), encoding="utf-8")
     (out_dir / "closed_loop.md").write_text(closed_loop_markdown(results) + "\n", encoding="utf-8")
+    from .. import plotting
+
+    plotting.figure_or_note(plot_closed_loop, results, out_dir / "figure13_closed_loop.png", command="closed-loop")
     return [out_dir / "figure13_closed_loop.png"]
 
 
