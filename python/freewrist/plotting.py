@@ -92,3 +92,56 @@ def shade_modes(ax, t, modes, label=True):
         if mode not in shown:
             shown.append(mode)
     return shown
+
+
+def plot_scene_3d(W=None, T=None, rings=(), centres=None, probe_every: int = 0, title: str = "", ax=None,
+                  path=None):
+    """The session's scene in 3-D (base frame, mm): W's path (green), T's (red),
+    the probe at every probe_every-th sample (grey), the tissue rings (pink
+    loops; [(name, (n, 3) points in m)]), the rotation centres (blue). The same
+    scene as freewrist view's Rerun recording and the MCAP log's 3-D panel.
+    Draws on a 3-D ax or a new Figure; returns the Figure."""
+    require_matplotlib()
+    if ax is None:
+        fig = new_figure((7.5, 6.5))
+        ax = fig.add_subplot(projection="3d")
+    fig = ax.figure
+    points = []
+    if W is not None:
+        W = np.asarray(W, float) * 1e3
+        ax.plot(W[:, 0], W[:, 1], W[:, 2], color="tab:green", lw=1.2, label="W")
+        points.append(W)
+    if T is not None:
+        T = np.asarray(T, float) * 1e3
+        ax.plot(T[:, 0], T[:, 1], T[:, 2], color="tab:red", lw=1.2, label="T")
+        points.append(T)
+    if probe_every and W is not None and T is not None:
+        for k in range(0, len(W), probe_every):
+            ax.plot(*np.column_stack([W[k], T[k]]), color="0.6", lw=0.8, alpha=0.7,
+                    label="probe" if k == 0 else None)
+    for i, (name, loop) in enumerate(rings):
+        loop = np.vstack([loop, loop[:1]]) * 1e3
+        ax.plot(loop[:, 0], loop[:, 1], loop[:, 2], color="#d9738c", lw=1.5, label="tissue rings" if i == 0 else None)
+        ax.text(*loop[len(loop) // 4], name, fontsize=7, color="#a0405c")
+        points.append(loop)
+    if centres is not None:
+        c = np.asarray(centres, float)
+        c = c[np.all(np.isfinite(c), axis=1)] * 1e3
+        if len(c):
+            ax.scatter(c[:, 0], c[:, 1], c[:, 2], color="tab:blue", s=4, label="rotation centre")
+            points.append(c)
+    if points:
+        allp = np.vstack(points)
+        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        centre, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 5.0)
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_zlim(centre[2] - half, centre[2] + half)
+        ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    if title:
+        ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
+    return save(fig, path)

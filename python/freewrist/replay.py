@@ -137,6 +137,7 @@ class _Table:
     header_where: str  # 'line 1' / 'topic /joint_states'
     defaults: dict  # canonical name -> source name for this format
     time_unit: str | None = None  # known from the format (ROS 2 stamps: ns)
+    row_error: str | None = None  # a row that does not fit the header (raised once the columns are known)
 
 
 # ------------------------------------------------------------------ reading
@@ -181,15 +182,15 @@ def _read_csv(path: Path) -> _Table:
     duplicates = sorted({name for name in header if header.count(name) > 1 and name})
     if duplicates:
         raise LogFormatError(f"{path}: line {header_line}: duplicate column(s) {', '.join(duplicates)}")
+    row_error = None
     for row, line in zip(rows, lines):
         if len(row) != len(header):
-            raise LogFormatError(
-                f"{path}: line {line}: expected {len(header)} columns like the header (line {header_line}), "
-                f"got {len(row)}"
-            )
-    columns = {name: [row[i] for row in rows] for i, name in enumerate(header)}
+            row_error = (f"{path}: line {line}: expected {len(header)} columns like the header (line {header_line}), "
+                         f"got {len(row)}")
+            break
+    columns = {name: [row[i] if i < len(row) else "" for row in rows] for i, name in enumerate(header)}
     return _Table(path, "csv", columns, [f"line {n}" for n in lines], f"line {header_line}",
-                  {name: name for name in CANONICAL_COLUMNS})
+                  {name: name for name in CANONICAL_COLUMNS}, row_error=row_error)
 
 
 def _read_freewrist_mcap(path: Path) -> _Table:
@@ -325,6 +326,11 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
         table = _read_csv(path)
 
     names = {name: mapping.get(name, table.defaults.get(name, name)) for name in CANONICAL_COLUMNS}
+    if TIME_COLUMN not in mapping and names[TIME_COLUMN] not in table.columns:
+        # t with its unit in the name (t_ns, t_ms, t_us, t_s): the time, when it is the only one.
+        suffixed = [c for c in (f"t_{u}" for u in TIME_UNITS) if c in table.columns]
+        if len(suffixed) == 1:
+            names[TIME_COLUMN] = suffixed[0]
     present = {name for name, source in names.items() if source in table.columns}
     if set(POSITION_COLUMNS) <= present:
         kind, data_columns = "positions", POSITION_COLUMNS
@@ -341,6 +347,8 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
     if TIME_COLUMN not in present:
         raise LogFormatError(f"{table.path}: {table.header_where}: missing column(s): {names[TIME_COLUMN]} (time)"
                              + ("" if names[TIME_COLUMN] == TIME_COLUMN else " (as t)"))
+    if table.row_error:
+        raise LogFormatError(table.row_error)
     n_rows = len(table.where)
     if n_rows < 2:
         raise LogFormatError(f"{table.path}: {n_rows} data row(s) after the header ({table.header_where}): need at least 2")
@@ -374,17 +382,20 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
         q = data
         lower = np.asarray(model.joint_position_min) - JOINT_LIMIT_MARGIN_RAD
         upper = np.asarray(model.joint_position_max) + JOINT_LIMIT_MARGIN_RAD
-        for j, name in enumerate(JOINT_COLUMNS):
-            outside = np.flatnonzero((data[:, j] < lower[j]) | (data[:, j] > upper[j]))
-            if outside.size:
-                k = outside[0]
-                value = data[k, j] / scale
-                hint = (" — degrees? give --angle-unit deg" if angle_unit == "rad" and abs(value) > 2 * np.pi
-                        else "")
-                raise LogFormatError(
-                    f"{table.path}: {table.where[k]}, column {names[name]!r}: {value:.6g} {angle_unit} is outside "
-                    f"joint {j + 1}'s range [{np.degrees(lower[j] + JOINT_LIMIT_MARGIN_RAD):.0f}, "
-                    f"{np.degrees(upper[j] - JOINT_LIMIT_MARGIN_RAD):.0f}] deg{hint}")
+        outside = (data < lower) | (data > upper)
+        if outside.any():
+            k = int(np.flatnonzero(outside.any(axis=1))[0])  # the first sample out of range, its first joint
+            j = int(np.flatnonzero(outside[k])[0])
+            value = data[k, j] / scale
+            as_degrees = data / scale * ANGLE_UNITS["deg"]
+            # Degrees when no radian joint could be that large and every value fits as degrees.
+            degrees_fit = bool(np.all((as_degrees >= lower) & (as_degrees <= upper))
+                               and np.max(np.abs(data / scale)) > np.pi + JOINT_LIMIT_MARGIN_RAD)
+            hint = " — degrees? give --angle-unit deg" if angle_unit == "rad" and degrees_fit else ""
+            raise LogFormatError(
+                f"{table.path}: {table.where[k]}, column {names[JOINT_COLUMNS[j]]!r}: {value:.6g} {angle_unit} is "
+                f"outside joint {j + 1}'s range [{np.degrees(lower[j] + JOINT_LIMIT_MARGIN_RAD):.0f}, "
+                f"{np.degrees(upper[j] - JOINT_LIMIT_MARGIN_RAD):.0f}] deg{hint}")
     else:
         big = np.abs(data) > MAX_PLAUSIBLE_POSITION_M
         if big.any():
@@ -612,8 +623,10 @@ def direction_changes(t, W, window_s: float = 0.2, min_turn_deg: float = 60.0, m
     cos = np.einsum("ij,ij->i", before, after) / np.where(moving, nb * na, 1.0)
     turning = moving & (cos < np.cos(np.radians(min_turn_deg)))
     times, last = [], -np.inf
-    for k in np.flatnonzero(turning):
-        # the sharpest point of each turn
+    indices = np.flatnonzero(turning)
+    runs = np.split(indices, np.flatnonzero(np.diff(indices) > 1) + 1) if indices.size else []
+    for run in runs:
+        k = run[np.argmin(cos[run])]  # the sharpest point of each turn
         if t[k + step] - last >= min_gap_s:
             times.append(t[k + step])
             last = t[k + step]
@@ -730,7 +743,7 @@ def _command(args) -> int:
                 names.append(n)
     log = read_log(args.log, resample=not args.no_resample, mapping=parse_mapping(args.map),
                    time_unit=args.time_unit, angle_unit=args.angle_unit, topic=args.topic)
-    if log.format != "csv" or log.time_unit_source != "given":
+    if log.format != "csv" or log.time_unit != "s":
         print(f"freewrist replay: {log.format} log, {log.kind}, time from {log.columns['t']!r} in {log.time_unit} "
               f"({log.time_unit_source})", file=sys.stderr)
     for warning in log.warnings:

@@ -234,7 +234,7 @@ def test_degrees_are_refused_naming_the_column_and_the_value_unless_said(tmp_pat
     rad, q = joints_log(tmp_path, "rad.csv")
     deg, _ = joints_log(tmp_path, "deg.csv", degrees=True)
     with pytest.raises(replay.LogFormatError,
-                       match=r"line 2, column 'q2': 40 rad is outside joint 2's range \[-120, 120\] deg .*--angle-unit deg"):
+                       match=r"line 2, column 'q2': 40[.0-9]* rad is outside joint 2's range \[-120, 120\] deg .*--angle-unit deg"):
         replay.read_log(deg)
     code, _, stderr = run_cli(["replay", str(deg), "--out", str(tmp_path / "o")], capsys)
     assert code == 2 and "Traceback" not in stderr and "--angle-unit deg" in stderr
@@ -249,7 +249,7 @@ def test_degrees_are_refused_naming_the_column_and_the_value_unless_said(tmp_pat
     bad = write_csv(tmp_path / "stop.csv", ["t", "q1", "q2", "q3", "q4", "q5", "q6"], [np.arange(len(q)) * 0.01, q_bad])
     with pytest.raises(replay.LogFormatError, match=r"line 7, column 'q3': -2.6 rad is outside joint 3's range") as info:
         replay.read_log(bad)
-    assert "degrees" not in str(info.value)
+    assert "--angle-unit" not in str(info.value)
 
 
 def test_columns_mapped_by_name(tmp_path, capsys):
@@ -355,7 +355,7 @@ def good_rows(n=5):
         ([GOOD_HEADER] + good_rows(3) + ["0.03,nan,nan,nan,nan,nan,nan"], r"line 5, column 'W_x'.*non-finite"),
         ([GOOD_HEADER] + good_rows(2) + ["0.02,0,0,0,0,inf,0"], r"line 4, column 'T_y'.*non-finite value 'inf'"),
         ([GOOD_HEADER, "0,0,0,0,0,0.25,0", "0.01,0,0,0,0,0.25,0", "0.01,0,0,0,0,0.25,0"],
-         r"line 4, column 't': time 0.01 s is not after 0.01 s \(line 3\)"),
+         r"line 4, column 't': time 0.01 is not after 0.01 \(line 3\)"),
         ([GOOD_HEADER, "0.02,0,0,0,0,0.25,0", "0.01,0,0,0,0,0.25,0"], r"line 3, column 't'.*increase strictly"),
         ([GOOD_HEADER] + good_rows(2) + ["0.02,0,0,0,0,0.25"], r"line 4: expected 7 columns like the header"),
         ([GOOD_HEADER + ",W_x"] + [r + ",0" for r in good_rows()], r"line 1: duplicate column\(s\) W_x"),

@@ -42,21 +42,23 @@ def test_view_of_an_rt_mcap_log_round_trips(tmp_path, capsys):
         assert entity in recording, entity
     rings = [e for e in recording if e.startswith("/world/tissue/")]
     assert sorted(rings) == sorted(f"/world/tissue/{name}" for name, _ in view.mcap_rings(DATA / "rt_demo.mcap"))
-    assert len(rings) == 3 and all(recording[e][0] for e in rings)  # static
+    assert len(rings) == 2 and all(recording[e][0] for e in rings)  # vagina's two rings (the cervix is a contact), static
     static, rows = recording["/world/W"]
     assert not static and len(rows) == len(log)
     W = np.array([r["Points3D:positions"][0] for r in sorted(rows, key=lambda r: r["t"])])
     np.testing.assert_allclose(W, log.O_W, atol=1e-6)
-    # the robot's polyline ends at W
+    # the robot's polyline ends at W of the log's joints (resampled with the log: W of the interpolated q)
     robot = sorted(recording["/world/robot"][1], key=lambda r: r["t"])
-    np.testing.assert_allclose([r["LineStrips3D:strips"][0][-1] for r in robot], log.O_W, atol=1e-6)
+    W_of_q = fw.Kinematics(fw.ApolloModel()).wrist_positions(log.q)
+    np.testing.assert_allclose([r["LineStrips3D:strips"][0][-1] for r in robot], W_of_q, atol=1e-6)
+    np.testing.assert_allclose(W_of_q, log.O_W, atol=1e-4)  # and stays within 0.1 mm of the logged W
     # the rotation centre is the estimator's, where finite
     result = replay.run_replay(log, ["broyden"]).results["broyden"]
     J = np.asarray(result.J_history).reshape(len(log), 3, 3)
     centres = tissue.instantaneous_centre(J, log.O_W, log.O_T - log.O_W, fw.ApolloModel().probe_length)
     logged = [r for r in recording["/world/rotation_centre"][1] if r.get("Points3D:positions")]
     assert len(logged) == int(np.sum(np.all(np.isfinite(centres), axis=1)))
-    modes = [r["TextLog:text"] for r in recording["/log/mode"][1]]
+    modes = [r["TextLog:text"][0] for r in recording["/log/mode"][1]]
     assert modes[0].startswith("mode ") and len(modes) >= 2
 
 

@@ -237,6 +237,20 @@ def plot_centre_paths(paths: dict, path=None, fig=None):
     return plotting.save(fig, path)
 
 
+def _scene_3d(movement: "MovementResult", path=None):
+    from .. import logs, plotting
+
+    scenario = scenarios.load(movement.scenario)
+    rings = [(r.name, logs.ring_points(r)) for r in logs.scene_rings(scenario)]
+    result = movement.replay.results["broyden"]
+    W, T = np.asarray(movement.replay.log.O_W), np.asarray(movement.replay.log.O_T)
+    J = np.asarray(result.J_history).reshape(len(W), 3, 3)
+    centres = tissue.instantaneous_centre(J, W, T - W, scenario.probe_length)
+    return plotting.plot_scene_3d(W, T, rings, centres[::10], probe_every=max(1, len(W) // 12),
+                                  title=f"{movement.name} in {movement.scenario}: W, T, the probe, the rings and the"
+                                        " rotation centre from Broyden's J", path=path)
+
+
 def _subset(result: replay.ReplayResult, keys) -> replay.ReplayResult:
     return replay.ReplayResult(result.log, result.frame, result.I_W, result.I_T,
                                {k: result.estimators[k] for k in keys}, {k: result.results[k] for k in keys})
@@ -307,6 +321,10 @@ def write_outputs(study: dict, out_dir: Path, ablation: list | None = None) -> d
     figures["figure8_fixed_lever_arm"] = out_dir / "figure8_fixed_lever_arm.png"
     drawings["figure8_fixed_lever_arm"] = (replay.plot_figure7, _subset(study["movements"]["movement 2"].replay,
                                                                          ["fixed"]))
+    # The scene in 3-D (as freewrist view draws it): movement 2's W and T, the probe, the rings, the centres.
+    m2 = study["movements"]["movement 2"]
+    figures["scene3d_movement2"] = out_dir / "scene3d_movement2.png"
+    drawings["scene3d_movement2"] = (_scene_3d, m2)
     figures["figure13_rotation_centre"] = out_dir / "figure13_rotation_centre.png"
     drawings["figure13_rotation_centre"] = (plot_centre_paths, {"movement 2 sweep": study["sweep_centre"],
                                                                 "creep, W held off-centre": study["creep"]})

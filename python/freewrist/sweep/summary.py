@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -98,14 +99,13 @@ def summary_markdown(spec_name: str, summary: dict, failures: list | None = None
     return "\n".join(lines)
 
 
-def plot_summary(summary: dict, table: pa.Table, path) -> bool:
-    """A box plot (whiskers p5-p95) of the first metric per group; False if there is nothing to plot."""
+def plot_summary(summary: dict, table: pa.Table, path=None, ax=None):
+    """A box plot (whiskers p5-p95) of the first metric per group, on ax or a new
+    Figure, saved to path when given; returns the Figure, or None if there is
+    nothing to plot (freewrist.plotting: no pyplot, no backend switch)."""
     if not summary["metrics"] or not summary["groups"]:
-        return False
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+        return None
+    from .. import plotting
 
     metric, keys = summary["metrics"][0], summary["group_by"]
     values = table.column(metric).to_pylist()
@@ -119,7 +119,7 @@ def plot_summary(summary: dict, table: pa.Table, path) -> bool:
         data.append(a if a.size else np.array([np.nan]))
         labels.append("\n".join(f"{k.split('.')[-1]}={g['group'][k]}" if k != "estimator" else str(g["group"][k])
                                 for k in keys) or "all")
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(data) + 2), 4.5))
+    fig, ax = plotting.axes_figure(ax, (max(6.0, 0.9 * len(data) + 2), 4.5))
     ax.boxplot(data, whis=(5, 95), showfliers=True)
     ax.set_xticks(range(1, len(data) + 1))
     ax.set_xticklabels(labels, fontsize=7)
@@ -129,9 +129,7 @@ def plot_summary(summary: dict, table: pa.Table, path) -> bool:
     ax.set_ylabel(f"{metric} (whiskers p5-p95)")
     ax.set_title(f"{summary['study']}: {metric} per group ({summary['tasks_ok']} tasks)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return True
+    return plotting.save(fig, path)
 
 
 def _jsonable(v):
@@ -155,7 +153,12 @@ def write_summary(spec: SweepSpec, table: pa.Table, out_dir) -> dict:
     (out_dir / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n", encoding="utf-8")
     markdown = summary_markdown(spec.name, summary, failures)
     (out_dir / "summary.md").write_text(markdown + "\n", encoding="utf-8")
-    plot_summary(summary, table, out_dir / "summary.png")
+    from ..plotting import PlottingUnavailable
+
+    try:
+        plot_summary(summary, table, out_dir / "summary.png")
+    except PlottingUnavailable as error:
+        print(f"freewrist sweep: summary.png not drawn: {error}", file=sys.stderr)
     return {"summary": summary, "markdown": markdown}
 
 

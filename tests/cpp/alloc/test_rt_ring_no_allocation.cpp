@@ -36,10 +36,10 @@ TEST(NoAllocation, FillingARecordWithTheEstimatorsHealthAllocatesNothing) {
   testing::AllocationCounter counter;
   for (int k = 0; k < 1000; ++k) record.set(k * 1e-2, k * 1e-2, 5.0, 2.0, tick, k % 2 ? &estimator : nullptr);
   EXPECT_EQ(counter.allocations(), 0u);
-  EXPECT_FALSE(record.has_estimator);
-  record.set(0.0, 0.0, 0.0, 0.0, tick, &estimator);
-  EXPECT_TRUE(record.has_estimator);
+  EXPECT_TRUE(record.has_estimator);  // the last one (k = 999) had it
   EXPECT_EQ(record.estimator.updates_applied, 1u);
+  record.set(0.0, 0.0, 0.0, 0.0, tick, nullptr);
+  EXPECT_FALSE(record.has_estimator);
 }
 
 }  // namespace
