@@ -95,45 +95,88 @@ def shade_modes(ax, t, modes, label=True):
 
 
 def plot_scene_3d(W=None, T=None, rings=(), centres=None, probe_every: int = 0, title: str = "", ax=None,
-                  path=None):
+                  path=None, zoom_mm: float = 15.0):
     """The session's scene in 3-D (base frame, mm): W's path (green), T's (red),
     the probe at every probe_every-th sample (grey), the tissue rings (pink
-    loops; [(name, (n, 3) points in m)]), the rotation centres (blue). The same
+    loops; [(name, (n, 3) points in m)]), the rotation centres (blue): the same
     scene as freewrist view's Rerun recording and the MCAP log's 3-D panel.
-    Draws on a 3-D ax or a new Figure; returns the Figure."""
+    Without ax: two panels, (a) the whole probe and (b) a zoom of +-zoom_mm
+    around the tip's path and the rings, where the millimetres move. With a
+    3-D ax: the whole scene on it. Returns the Figure (saved to path when given)."""
     require_matplotlib()
-    if ax is None:
-        fig = new_figure((7.5, 6.5))
-        ax = fig.add_subplot(projection="3d")
-    fig = ax.figure
+    if ax is not None:
+        _draw_scene(ax, W, T, rings, centres, probe_every, None, legend=True)
+        if title:
+            ax.set_title(title, fontsize=10)
+        return save(ax.figure, path)
+    fig = new_figure((13, 6.2))
+    whole = fig.add_subplot(1, 2, 1, projection="3d")
+    near = fig.add_subplot(1, 2, 2, projection="3d")
+    _draw_scene(whole, W, T, rings, centres, probe_every, None, legend=True)
+    focus = [np.asarray(p, float) for p in ([T] if T is not None else []) + [loop for _, loop in rings]]
+    centre = np.vstack(focus).mean(axis=0) * 1e3 if focus else None
+    _draw_scene(near, W, T, rings, centres, probe_every, (centre, zoom_mm) if centre is not None else None,
+                legend=False)
+    whole.set_title("(a) the whole probe", fontsize=10)
+    near.set_title(f"(b) around the tip and the rings (+-{zoom_mm:g} mm)", fontsize=10)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def _draw_scene(ax, W, T, rings, centres, probe_every, window, legend):
+    W0, T0 = W, T
+
+    def clip(P):  # matplotlib's 3-D axes do not clip: points outside the window break the line
+        if window is None:
+            return P
+        P = np.array(P, float)
+        P[np.any(np.abs(P - window[0]) > window[1], axis=1)] = np.nan
+        return P
+
     points = []
     if W is not None:
-        W = np.asarray(W, float) * 1e3
+        W = clip(np.asarray(W, float) * 1e3)
         ax.plot(W[:, 0], W[:, 1], W[:, 2], color="tab:green", lw=1.2, label="W")
         points.append(W)
     if T is not None:
-        T = np.asarray(T, float) * 1e3
+        T = clip(np.asarray(T, float) * 1e3)
         ax.plot(T[:, 0], T[:, 1], T[:, 2], color="tab:red", lw=1.2, label="T")
         points.append(T)
     if probe_every and W is not None and T is not None:
-        for k in range(0, len(W), probe_every):
-            ax.plot(*np.column_stack([W[k], T[k]]), color="0.6", lw=0.8, alpha=0.7,
+        Wm, Tm = np.asarray(W0, float) * 1e3, np.asarray(T0, float) * 1e3
+        for k in range(0, len(Wm), probe_every):
+            segment = clip(np.linspace(Wm[k], Tm[k], 60))
+            ax.plot(segment[:, 0], segment[:, 1], segment[:, 2], color="0.6", lw=0.8, alpha=0.7,
                     label="probe" if k == 0 else None)
     for i, (name, loop) in enumerate(rings):
         loop = np.vstack([loop, loop[:1]]) * 1e3
-        ax.plot(loop[:, 0], loop[:, 1], loop[:, 2], color="#d9738c", lw=1.5, label="tissue rings" if i == 0 else None)
-        ax.text(*loop[len(loop) // 4], name, fontsize=7, color="#a0405c")
+        shown = clip(loop)
+        if not np.isfinite(shown).any():
+            continue
+        ax.plot(shown[:, 0], shown[:, 1], shown[:, 2], color="#d9738c", lw=1.5,
+                label="tissue rings" if i == 0 else None)
+        label_at = shown[np.flatnonzero(np.isfinite(shown[:, 0]))[len(np.flatnonzero(np.isfinite(shown[:, 0]))) // 4]]
+        ax.text(*label_at, name, fontsize=7, color="#a0405c")
         points.append(loop)
     if centres is not None:
         c = np.asarray(centres, float)
         c = c[np.all(np.isfinite(c), axis=1)] * 1e3
+        if window is not None:
+            c = c[np.all(np.abs(c - window[0]) <= window[1], axis=1)]
         if len(c):
             ax.scatter(c[:, 0], c[:, 1], c[:, 2], color="tab:blue", s=4, label="rotation centre")
             points.append(c)
-    if points:
+    if window is not None:
+        centre, half = window
+    elif points:
         allp = np.vstack(points)
         lo, hi = allp.min(axis=0), allp.max(axis=0)
         centre, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 5.0)
+    else:
+        centre = None
+    if centre is not None:
         ax.set_xlim(centre[0] - half, centre[0] + half)
         ax.set_ylim(centre[1] - half, centre[1] + half)
         ax.set_zlim(centre[2] - half, centre[2] + half)
@@ -141,7 +184,5 @@ def plot_scene_3d(W=None, T=None, rings=(), centres=None, probe_every: int = 0, 
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)")
-    if title:
-        ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, loc="upper left")
-    return save(fig, path)
+    if legend:
+        ax.legend(fontsize=7, loc="upper left")

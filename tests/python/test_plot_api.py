@@ -117,3 +117,22 @@ def test_without_matplotlib_the_tables_are_written_and_one_line_says_so(tmp_path
     assert not (out / "figure7.png").exists()
     drawn = plotting.figure_or_note(reconstruction.plot_centre_paths, {}, tmp_path / "x.png", command="reconstruction")
     assert drawn is False and "x.png not drawn" in capsys.readouterr().err
+
+
+def test_the_3d_scene_has_the_whole_probe_and_a_zoom_that_clips():
+    t = np.linspace(0, 1, 50)
+    W = np.column_stack([0.2 + 0.002 * np.sin(6 * t), 0.003 * np.cos(6 * t), -0.14 + 0 * t])
+    T = W + [0.25, 0.0, 0.0]
+    ring = (np.array([0.4, 0.0, -0.14]) + 0.01 * np.column_stack([0 * t, np.cos(6.3 * t), np.sin(6.3 * t)]))
+    fig = plotting.plot_scene_3d(W, T, [("introitus", ring)], centres=np.tile([0.4, 0.0, -0.14], (5, 1)),
+                                 probe_every=10, title="scene")
+    whole, near = fig.axes
+    assert whole.name == near.name == "3d"
+    assert near.get_xlim() == pytest.approx((ring[:, 0].mean() * 1e3 + T[:, 0].mean() * 1e3) / 2 + np.array([-15, 15]),
+                                            abs=1.0)
+    # nothing drawn in the zoom lies outside its window (3-D axes do not clip by themselves)
+    lo, hi = near.get_xlim()
+    for line in near.lines:
+        x = np.asarray(line.get_data_3d()[0], float)
+        assert np.all(~np.isfinite(x) | ((x >= lo - 1e-9) & (x <= hi + 1e-9)))
+    assert any(np.isfinite(np.asarray(line.get_data_3d()[0], float)).any() for line in near.lines)
