@@ -19,6 +19,7 @@ The optional packages are imported when used; a missing one is one clear
 from __future__ import annotations
 
 import json
+import types
 from pathlib import Path
 
 import numpy as np
@@ -282,6 +283,49 @@ def read_mcap(path) -> dict:
 
 def _time_ns(stamp) -> int:
     return int(stamp["sec"]) * 1_000_000_000 + int(stamp["nsec"])
+
+
+# ---------------------------------------------------------------- a study's sessions
+
+SESSION_FIELDS = ("t", "mode", "fault", "status", "move", "estimator_fallback", "q_active", "qd_filtered",
+                  "q_passive", "O_W", "O_T", "O_W_setpoint", "O_T_setpoint", "O_force_at_W", "tau_command", "I_J")
+
+
+class SessionLog:
+    """The ticks of a study's session kept for its MCAP log and its 3-D figure:
+    the Trajectory fields that write_mcap and write_csv read, every `every`-th
+    tick (copies; 10 = 100 Hz at 1 kHz), appended run by run (a study appends
+    each move), and the scenario's rings (SceneRing, see scene_rings).
+    `trajectory()` gives the whole log as one Trajectory-like object
+    (write_mcap(path, log.trajectory(), rings=log.rings, decimation=1))."""
+
+    def __init__(self, every: int = 10, rings=()):
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ValueError(f"SessionLog.every: must be an integer >= 1 (got {every!r})")
+        self.every = every
+        self.rings = list(rings)
+        self._parts = {name: [] for name in SESSION_FIELDS}
+
+    def append(self, trajectory) -> None:
+        """Keep every `every`-th tick of one run (a Trajectory or TickRecords)."""
+        rows = slice(self.every - 1, None, self.every)
+        columns = {name: np.array(np.asarray(getattr(trajectory, name))[rows]) for name in SESSION_FIELDS}
+        if len(columns["t"]) and self._parts["t"] and not columns["t"][0] > self._parts["t"][-1][-1]:
+            raise ValueError("SessionLog.append: the run starts before the end of the last one (time must increase)")
+        for name, values in columns.items():
+            self._parts[name].append(values)
+
+    def __len__(self) -> int:
+        return sum(len(part) for part in self._parts["t"])
+
+    def runs(self, name: str) -> list:
+        """One field, a list with one array per appended run."""
+        return list(self._parts[name])
+
+    def trajectory(self) -> types.SimpleNamespace:
+        """Every appended run in one, as write_mcap and write_csv read a Trajectory."""
+        return types.SimpleNamespace(**{name: np.concatenate(parts) if parts else np.zeros(0)
+                                        for name, parts in self._parts.items()})
 
 
 # ---------------------------------------------------------------- CSV export

@@ -100,8 +100,9 @@ def plot_scene_3d(W=None, T=None, rings=(), centres=None, probe_every: int = 0, 
     the probe at every probe_every-th sample (grey), the tissue rings (pink
     loops; [(name, (n, 3) points in m)]), the rotation centres (blue): the same
     scene as freewrist view's Rerun recording and the MCAP log's 3-D panel.
-    Without ax: two panels, (a) the whole probe and (b) a zoom of +-zoom_mm
-    around the tip's path and the rings, where the millimetres move. With a
+    Without ax: two panels, (a) the whole probe and (b) a zoom (at least
+    +-zoom_mm) on the tip's path and the rings near it, where the millimetres
+    move. With a
     3-D ax: the whole scene on it. Returns the Figure (saved to path when given)."""
     require_matplotlib()
     if ax is not None:
@@ -113,16 +114,41 @@ def plot_scene_3d(W=None, T=None, rings=(), centres=None, probe_every: int = 0, 
     whole = fig.add_subplot(1, 2, 1, projection="3d")
     near = fig.add_subplot(1, 2, 2, projection="3d")
     _draw_scene(whole, W, T, rings, centres, probe_every, None, legend=True)
-    focus = [np.asarray(p, float) for p in ([T] if T is not None else []) + [loop for _, loop in rings]]
-    centre = np.vstack(focus).mean(axis=0) * 1e3 if focus else None
-    _draw_scene(near, W, T, rings, centres, probe_every, (centre, zoom_mm) if centre is not None else None,
-                legend=False)
+    window = _zoom_window(T, rings, zoom_mm)
+    _draw_scene(near, W, T, rings, centres, probe_every, window, legend=False)
     whole.set_title("(a) the whole probe", fontsize=10)
-    near.set_title(f"(b) around the tip and the rings (+-{zoom_mm:g} mm)", fontsize=10)
+    if window is not None:
+        near.set_title(f"(b) around the tip's path and the rings near it (+-{window[1]:.0f} mm)", fontsize=10)
     if title:
         fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     return save(fig, path)
+
+
+def _bounds(points):
+    """Centre and half-extent (mm) of the finite points' bounding box (NaN rows: gaps in a path)."""
+    P = np.vstack(points)
+    P = P[np.all(np.isfinite(P), axis=1)]
+    if not len(P):
+        return None, 0.0
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    return (lo + hi) / 2, float(np.max(hi - lo)) / 2
+
+
+def _zoom_window(T, rings, zoom_mm):
+    """(centre, half) in mm of the zoom: the tip's path and the rings within reach of it (a ring
+    10 cm behind the tip, as on a phantom, would leave the path a dot), at least +-zoom_mm."""
+    focus = [np.asarray(T, float) * 1e3] if T is not None else []
+    centre, half = _bounds(focus) if focus else (None, 0.0)
+    reach = 2.0 * max(zoom_mm, 1.1 * half)
+    for _, loop in rings:
+        loop = np.asarray(loop, float) * 1e3
+        if centre is None or np.linalg.norm(loop.mean(axis=0) - centre) <= reach:
+            focus.append(loop)
+    if not focus:
+        return None
+    centre, half = _bounds(focus)
+    return (centre, max(zoom_mm, 1.1 * half)) if centre is not None else None
 
 
 def _draw_scene(ax, W, T, rings, centres, probe_every, window, legend):
@@ -172,7 +198,7 @@ def _draw_scene(ax, W, T, rings, centres, probe_every, window, legend):
         centre, half = window
     elif points:
         allp = np.vstack(points)
-        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        lo, hi = np.nanmin(allp, axis=0), np.nanmax(allp, axis=0)
         centre, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 5.0)
     else:
         centre = None

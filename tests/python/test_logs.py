@@ -213,6 +213,36 @@ def test_csv_export_is_the_rt_csv(sim_trajectory, rt_session, tmp_path):
     np.testing.assert_array_equal(log.O_W, sim_trajectory[3].O_W[rows])
 
 
+def test_session_log_joins_runs_decimated_and_round_trips_through_mcap(sim_trajectory, tmp_path):
+    s, estimator, free, locked = sim_trajectory
+    session_log = logs.SessionLog(every=10, rings=logs.scene_rings(s))
+    session_log.append(free)
+    session_log.append(locked)
+    kept = [np.asarray(free.t)[9::10], np.asarray(locked.t)[9::10]]
+    assert len(session_log) == len(kept[0]) + len(kept[1])
+    joined = session_log.trajectory()
+    np.testing.assert_array_equal(joined.t, np.concatenate(kept))
+    np.testing.assert_array_equal(joined.O_T, np.concatenate([np.asarray(free.O_T)[9::10], np.asarray(locked.O_T)[9::10]]))
+    np.testing.assert_array_equal(joined.mode, np.concatenate([np.asarray(free.mode)[9::10],
+                                                               np.asarray(locked.mode)[9::10]]))
+    assert [len(run) for run in session_log.runs("O_W")] == [len(k) for k in kept]
+    path = tmp_path / "study.mcap"
+    assert logs.write_mcap(path, joined, rings=session_log.rings, decimation=1) == len(session_log)
+    assert assert_valid_against_schemas(path) > 0
+    back = logs.read_mcap(path)
+    np.testing.assert_array_equal(back["t"], joined.t)
+    np.testing.assert_array_equal(np.column_stack([back["T_x"], back["T_y"], back["T_z"]]), joined.O_T)
+    np.testing.assert_array_equal(back["q4"], joined.q_passive[:, 0])
+    assert list(back["mode"][:1]) == ["FREE"] and back["mode"][-1] == "LOCKED"
+    scene = messages(path)["/freewrist/scene"][0][2]
+    assert sorted(e["id"] for e in scene["entities"]) == sorted(f"ring/{r.name}" for r in session_log.rings)
+    with pytest.raises(ValueError, match="time must increase"):
+        session_log.append(free)  # a run before the last one's end
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="every"):
+            logs.SessionLog(every=bad)
+
+
 @pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
 def test_ros2_bag_round_trip(tmp_path, storage):
     rng = np.random.default_rng(1)

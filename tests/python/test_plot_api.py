@@ -124,12 +124,20 @@ def test_the_3d_scene_has_the_whole_probe_and_a_zoom_that_clips():
     W = np.column_stack([0.2 + 0.002 * np.sin(6 * t), 0.003 * np.cos(6 * t), -0.14 + 0 * t])
     T = W + [0.25, 0.0, 0.0]
     ring = (np.array([0.4, 0.0, -0.14]) + 0.01 * np.column_stack([0 * t, np.cos(6.3 * t), np.sin(6.3 * t)]))
+    # the ring 2 cm behind the tip's path: the zoom holds both, at least +-15 mm
+    fig = plotting.plot_scene_3d(W, T, [("introitus", ring + [0.03, 0.0, 0.0])],
+                                 centres=np.tile([0.4, 0.0, -0.14], (5, 1)), probe_every=10, title="scene")
+    whole, near = fig.axes
+    assert whole.name == near.name == "3d"
+    lo, hi = near.get_xlim()
+    assert lo <= 430.0 - 1.0 and hi >= T[:, 0].max() * 1e3 and hi - lo >= 30.0
+    # a ring 5 cm behind (a phantom's face far from the tip): the zoom is the tip's path's, +-15 mm
     fig = plotting.plot_scene_3d(W, T, [("introitus", ring)], centres=np.tile([0.4, 0.0, -0.14], (5, 1)),
                                  probe_every=10, title="scene")
     whole, near = fig.axes
-    assert whole.name == near.name == "3d"
-    assert near.get_xlim() == pytest.approx((ring[:, 0].mean() * 1e3 + T[:, 0].mean() * 1e3) / 2 + np.array([-15, 15]),
-                                            abs=1.0)
+    T_centre = (T.min(axis=0) + T.max(axis=0)) / 2 * 1e3
+    assert near.get_xlim() == pytest.approx(T_centre[0] + np.array([-15, 15]), abs=1e-6)
+    assert near.get_ylim() == pytest.approx(T_centre[1] + np.array([-15, 15]), abs=1e-6)
     # nothing drawn in the zoom lies outside its window (3-D axes do not clip by themselves)
     lo, hi = near.get_xlim()
     for line in near.lines:

@@ -1,11 +1,14 @@
 """Tip targeting from Python: refusals, the paper's protocols on the simulator, the report."""
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import freewrist as fw
+from freewrist import logs
 from freewrist.cli import main
 from freewrist.experiments import monte_carlo, targeting
 from freewrist.experiments.conditions import Conditions
@@ -147,11 +150,53 @@ def test_progress_bar_is_shown(capsys):
 
 
 def test_targeting_cli_writes_its_outputs(tmp_path, capsys):
-    assert main(["targeting", "--rounds", "1", "--estimator", "broyden", "--no-breathing", "--out", str(tmp_path)]) == 0
+    assert main(["targeting", "--rounds", "1", "--estimator", "broyden", "--no-breathing", "--out", str(tmp_path),
+                 "--mcap"]) == 0
     out = capsys.readouterr().out
     assert "Figure 11" in out and "conditions: breathing off" in out
     assert (tmp_path / "figure11_targeting.png").stat().st_size > 1000
+    assert (tmp_path / "scene3d_targeting.png").stat().st_size > 1000
     assert (tmp_path / "targeting.json").exists()
+    names = sorted(p.name for p in (tmp_path / "mcap").iterdir())
+    assert names == ["figure11_broyden.mcap", "table2_broyden.mcap"]  # --estimator: that model alone
+    assert all(f"MCAP log: {tmp_path / 'mcap' / name}" in out for name in names)
+    document = json.loads((tmp_path / "targeting.json").read_text())
+    for protocol, moves in (("figure11", 8), ("table2", 4)):
+        log = logs.read_mcap(tmp_path / "mcap" / f"{protocol}_broyden.mcap")
+        records = document[protocol]["broyden"]["moves"]
+        assert len(records) == moves
+        for m in records:  # every move's span is in its session's log, at 100 Hz
+            inside = np.count_nonzero((log["t"] >= m["t_start_s"]) & (log["t"] <= m["t_start_s"] + m["duration_s"]))
+            assert inside >= 0.9 * 100 * m["duration_s"] - 1, (protocol, m["target"], inside, m["duration_s"])
+        assert np.all(np.diff(log["t"]) > 0)
+
+
+def test_closed_loop_study_logs_each_models_session_and_draws_its_scene_in_3d(tmp_path):
+    results = targeting.run_closed_loop_study(targets=(1, 5), show_progress=False, models=("broyden", "fixed-rcm"),
+                                              mcap_dir=tmp_path / "mcap")
+    assert sorted(Path(p).name for p in results["mcap"]) == ["closed_loop_broyden.mcap", "closed_loop_fixed-rcm.mcap"]
+    for name in ("broyden", "fixed-rcm"):
+        log = logs.read_mcap(tmp_path / "mcap" / f"closed_loop_{name}.mcap")
+        for m in results[name]["moves"]:
+            span = (log["t"] >= m["t_start_s"]) & (log["t"] <= m["t_start_s"] + m["duration_s"])
+            assert np.count_nonzero(span) >= 0.9 * 100 * m["duration_s"] - 1
+            # where the move ended, the logged tip is the one the record scores (100 Hz: within 10 ms of the end)
+            end = np.flatnonzero(span)[-1]
+            T_end = np.array([log["T_x"][end], log["T_y"][end], log["T_z"][end]])
+            Td = np.array([log["Td_x"][end], log["Td_y"][end], log["Td_z"][end]])
+            assert abs(np.linalg.norm(T_end - Td) * 1e3 - m["error_3d_mm"]) < 0.05
+    scene = results["scene"]
+    assert scene["model"] == "broyden" and scene["scenario"] == targeting.CLOSED_LOOP_SCENARIO
+    W = np.asarray(scene["O_W"])
+    gaps = np.flatnonzero(np.all(np.isnan(W), axis=1))
+    assert len(gaps) == 1  # one NaN row between the two moves: the return to the centre is not drawn
+    assert np.isfinite(W[gaps[0] + 1:]).all() and np.isfinite(W[:gaps[0]]).all()
+    assert len(scene["rings"]) >= 1 and np.isfinite(np.asarray(scene["O_centre"], float)).any()
+    figure = targeting.plot_scene(scene)
+    assert [ax.name for ax in figure.axes] == ["3d", "3d"]
+    figures = targeting.write_closed_loop(results, tmp_path)
+    assert [p.name for p in figures] == ["figure13_closed_loop.png", "scene3d_closed_loop.png"]
+    assert all(p.stat().st_size > 1000 for p in figures)
 
 
 def test_the_monte_carlo_takes_the_true_J_of_each_patient():

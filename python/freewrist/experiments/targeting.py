@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core as core
-from .. import protocols, replay, scenarios, tissue
+from .. import logs, protocols, replay, scenarios, tissue
 from ..progress import Progress
 from . import conditions as conditions_module
 from . import paper
@@ -524,16 +524,23 @@ ACCOUNTING_HEADER = "moves | reachable | done | aborted (why) | refused (why) | 
 
 def square_protocol(estimator, law=core.TipLaw.OPEN_LOOP, rounds: int = 3, half_side: float = SQUARE_HALF_SIDE_M,
                     scenario_name: str = SCENARIO, explore_seed: int | None = 7, progress: Progress | None = None,
-                    scenario=None, target_ids=None, conditions: Conditions = BASELINE) -> list:
-    """The paper's protocol: each target from the centre, `rounds` times around the square."""
+                    scenario=None, target_ids=None, conditions: Conditions = BASELINE,
+                    session_log: logs.SessionLog | None = None) -> list:
+    """The paper's protocol: each target from the centre, `rounds` times around the square.
+    session_log: each move's ticks are appended to it (and the scenario's rings set), for an MCAP log."""
     rig = make_rig(estimator, scenario=scenario or scenario_name, explore_seed=explore_seed, conditions=conditions)
+    if session_log is not None:
+        session_log.rings = logs.scene_rings(rig.scenario)
     targets = square_targets(half_side)
     ids = list(target_ids or targets)
     records = []
     for _ in range(rounds):
         for target_id in ids:
             x, z = targets[target_id]
-            records.append(move(rig, [x, 0.0, z], law, target_id))
+            record, trajectory = _run_move(rig, [x, 0.0, z], law, target_id, None, 30.0, None)
+            records.append(record)
+            if session_log is not None and trajectory is not None:
+                session_log.append(trajectory)
             return_to_centre(rig)
             if progress:
                 progress.advance()
@@ -549,31 +556,85 @@ def _with_default(models) -> tuple:
 
 
 def figure11_records(estimator: str, rounds: int = 3, conditions: Conditions = BASELINE,
-                     progress: Progress | None = None) -> list:
+                     progress: Progress | None = None, session_log: logs.SessionLog | None = None) -> list:
     """Figure 11's 24 open-loop moves (20 / 28.3 mm) on the bench with one model: the MoveRecords."""
-    return square_protocol(estimator, core.TipLaw.OPEN_LOOP, rounds, progress=progress, conditions=conditions)
+    return square_protocol(estimator, core.TipLaw.OPEN_LOOP, rounds, progress=progress, conditions=conditions,
+                           session_log=session_log)
 
 
-def table2_records(estimator: str, conditions: Conditions = BASELINE, progress: Progress | None = None) -> list:
+def table2_records(estimator: str, conditions: Conditions = BASELINE, progress: Progress | None = None,
+                   session_log: logs.SessionLog | None = None) -> list:
     """Table 2's 10 mm open-loop moves to targets 1-4 on the bench with one model: the MoveRecords."""
     return square_protocol(estimator, core.TipLaw.OPEN_LOOP, 1, half_side=0.010, target_ids=[1, 2, 3, 4],
-                           progress=progress, conditions=conditions)
+                           progress=progress, conditions=conditions, session_log=session_log)
+
+
+def _scene_model(names) -> str:
+    """The model whose moves the study's 3-D figure draws: Broyden's (the paper's updated J) when it ran."""
+    return "broyden" if "broyden" in names else names[0]
+
+
+def session_scene(session_log: logs.SessionLog, scenario, model: str, every: int = 10) -> dict:
+    """A study's scene for its 3-D figure (base frame, m, 10 Hz): W's and T's paths of
+    every move (a NaN row between moves: the returns to the centre are not drawn), the
+    rotation centre from the J in use (tissue.instantaneous_centre), the rings' loops."""
+    def joined(name):
+        parts = [np.asarray(p, float)[::every] for p in session_log.runs(name)]
+        gap = np.full((1,) + parts[0].shape[1:], np.nan) if parts else None
+        return np.concatenate([x for p in parts for x in (p, gap)][:-1]) if parts else np.zeros((0, 3))
+
+    W, T = joined("O_W"), joined("O_T")
+    J = joined("I_J").reshape(len(W), 3, 3) if len(W) else np.zeros((0, 3, 3))
+    centres = tissue.instantaneous_centre(J, W, T - W, scenario.probe_length) if len(W) else np.zeros((0, 3))
+    return {"model": model, "scenario": scenario.name, "O_W": W, "O_T": T, "O_centre": centres,
+            "rings": [(r.name, logs.ring_points(r)) for r in session_log.rings]}
+
+
+def plot_scene(scene: dict, path=None):
+    """The study's scene in 3-D (plotting.plot_scene_3d): the moves' W and T, the probe, the rings,
+    the rotation centres. Returns the Figure (saved to path when given)."""
+    from .. import plotting
+
+    W = np.asarray(scene["O_W"], float)
+    return plotting.plot_scene_3d(W, np.asarray(scene["O_T"], float), scene["rings"],
+                                  np.asarray(scene["O_centre"], float)[::5], probe_every=max(1, len(W) // 16),
+                                  title=f"{scene['title']}: {scene['model']}'s moves in {scene['scenario']}: W, T,"
+                                        " the probe, the rings and the rotation centre from the J in use", path=path)
+
+
+def _write_mcap(session_log: logs.SessionLog, path: Path, comment: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    logs.write_mcap(path, session_log.trajectory(), rings=session_log.rings, decimation=1, comment=comment)
+    return path
 
 
 def run_targeting_study(rounds: int = 3, show_progress: bool = True, conditions: Conditions = BASELINE,
-                        figure11_models=None, table2_models=None) -> dict:
+                        figure11_models=None, table2_models=None, mcap_dir=None) -> dict:
     """Figure 11 (24 open-loop moves: the fixed RCM, Broyden and the default estimator) and Table 2
-    (10 mm: J = -0.8, ALAM and the default estimator), under ``conditions``."""
+    (10 mm: J = -0.8, ALAM and the default estimator), under ``conditions``. results["scene"]: the
+    3-D scene of Broyden's Figure-11 moves (session_scene). mcap_dir: each model's session of each
+    protocol is written there as an MCAP log (figure11_<model>.mcap, table2_<model>.mcap, 100 Hz;
+    docs/logs.md), listed in results["mcap"]."""
     f11 = tuple(figure11_models or _with_default(FIGURE11_MODELS))
     t2 = tuple(table2_models or _with_default(TABLE2_MODELS))
-    results = {"figure11": {}, "table2": {}, "conditions": conditions.as_dict(), "default_estimator": DEFAULT_ESTIMATOR}
+    results = {"figure11": {}, "table2": {}, "conditions": conditions.as_dict(), "default_estimator": DEFAULT_ESTIMATOR,
+               "mcap": []}
+    scene_model = _scene_model(f11)
     with Progress("targeting", len(f11) * rounds * 8 + len(t2) * 4, enabled=show_progress) as bar:
-        for name in f11:
-            records = figure11_records(name, rounds, conditions, bar)
-            results["figure11"][name] = {"moves": [asdict(r) for r in records], "summary": summarize(records)}
-        for name in t2:
-            records = table2_records(name, conditions, bar)
-            results["table2"][name] = {"moves": [asdict(r) for r in records], "summary": summarize(records)}
+        for protocol, names in (("figure11", f11), ("table2", t2)):
+            for name in names:
+                keep = mcap_dir is not None or (protocol == "figure11" and name == scene_model)
+                session_log = logs.SessionLog() if keep else None
+                records = (figure11_records(name, rounds, conditions, bar, session_log) if protocol == "figure11"
+                           else table2_records(name, conditions, bar, session_log))
+                results[protocol][name] = {"moves": [asdict(r) for r in records], "summary": summarize(records)}
+                if protocol == "figure11" and name == scene_model:
+                    results["scene"] = dict(session_scene(session_log, scenarios.load(SCENARIO), name),
+                                            title="Open-loop targeting (Figure 11)")
+                if mcap_dir is not None:
+                    path = _write_mcap(session_log, Path(mcap_dir) / f"{protocol}_{name}.mcap",
+                                       f"freewrist targeting: {protocol}, {name}, {conditions.label()}")
+                    results["mcap"].append(str(path))
     return results
 
 
@@ -586,9 +647,11 @@ CLOSED_LOOP_MODELS = ("broyden", "fixed-rcm")  # the paper's comparison
 
 def run_closed_loop_study(targets=(1, 5, 3, 7), show_progress: bool = True,
                           scenario_name: str = CLOSED_LOOP_SCENARIO, half_side: float = CLOSED_LOOP_HALF_SIDE_M,
-                          conditions: Conditions = BASELINE, models=None) -> dict:
+                          conditions: Conditions = BASELINE, models=None, mcap_dir=None) -> dict:
     """Eq. 18 toward square targets, with the updated (Broyden) J against the fixed RCM J (and the
-    default estimator).
+    default estimator). results["scene"]: the 3-D scene of Broyden's moves (session_scene);
+    mcap_dir: each model's session is written there as closed_loop_<model>.mcap (100 Hz), listed in
+    results["mcap"].
 
     On foam_phantom (the probe 5 cm in: J ~ diag(-0.24, 1, -0.24)), where the
     fixed RCM J = diag(-1.55, 1, -1.55) overestimates the lever arm ~6x, as the
@@ -597,10 +660,13 @@ def run_closed_loop_study(targets=(1, 5, 3, 7), show_progress: bool = True,
     lever arm of -0.24, W travels 4x as far as the tip.
     """
     names = tuple(models or _with_default(CLOSED_LOOP_MODELS))
-    out = {"models": list(names), "conditions": conditions.as_dict()}
+    out = {"models": list(names), "conditions": conditions.as_dict(), "mcap": []}
+    scene_model = _scene_model(names)
     with Progress("closed loop", len(names) * len(targets), enabled=show_progress) as bar:
         for name in names:
             rig = make_rig(name, scenario=scenario_name, conditions=conditions)
+            keep = mcap_dir is not None or name == scene_model
+            session_log = logs.SessionLog(rings=logs.scene_rings(rig.scenario)) if keep else None
             square = square_targets(half_side)
             moves, centres = [], []
             for target_id in targets:
@@ -610,10 +676,18 @@ def run_closed_loop_study(targets=(1, 5, 3, 7), show_progress: bool = True,
                 moves.append(asdict(record))
                 if trajectory is not None:
                     centres.append(_centre_path(rig, trajectory))
+                    if session_log is not None:
+                        session_log.append(trajectory)
                 return_to_centre(rig)
                 bar.advance()
             out[name] = {"moves": moves, "summary": summarize_moves(moves),
                          "centres": np.vstack(centres) if centres else np.zeros((0, 3))}
+            if name == scene_model:
+                out["scene"] = dict(session_scene(session_log, rig.scenario, name), title="Closed loop at T (Eq. 18)")
+            if mcap_dir is not None:
+                path = _write_mcap(session_log, Path(mcap_dir) / f"closed_loop_{name}.mcap",
+                                   f"freewrist closed-loop: {name}, {conditions.label()}")
+                out["mcap"].append(str(path))
     done = {name: [m for m in out[name]["moves"] if m["outcome"] in DONE] for name in names}
     t_b = np.nanmean([m["time_to_half_mm_s"] for m in done["broyden"]]) if done.get("broyden") else float("nan")
     t_f = np.nanmean([m["time_to_half_mm_s"] for m in done["fixed-rcm"]]) if done.get("fixed-rcm") else float("nan")
@@ -793,8 +867,12 @@ def write_targeting(results: dict, out_dir: Path) -> list:
     (out_dir / "targeting.md").write_text(targeting_markdown(results) + "\n", encoding="utf-8")
     from .. import plotting
 
-    plotting.figure_or_note(plot_figure11, results, out_dir / "figure11_targeting.png", command="targeting")
-    return [out_dir / "figure11_targeting.png"]
+    figures = [out_dir / "figure11_targeting.png"]
+    plotting.figure_or_note(plot_figure11, results, figures[0], command="targeting")
+    if "scene" in results and plotting.figure_or_note(plot_scene, results["scene"], out_dir / "scene3d_targeting.png",
+                                                      command="targeting"):
+        figures.append(out_dir / "scene3d_targeting.png")
+    return figures
 
 
 def write_closed_loop(results: dict, out_dir: Path) -> list:
@@ -803,19 +881,25 @@ def write_closed_loop(results: dict, out_dir: Path) -> list:
     (out_dir / "closed_loop.md").write_text(closed_loop_markdown(results) + "\n", encoding="utf-8")
     from .. import plotting
 
-    plotting.figure_or_note(plot_closed_loop, results, out_dir / "figure13_closed_loop.png", command="closed-loop")
-    return [out_dir / "figure13_closed_loop.png"]
+    figures = [out_dir / "figure13_closed_loop.png"]
+    plotting.figure_or_note(plot_closed_loop, results, figures[0], command="closed-loop")
+    if "scene" in results and plotting.figure_or_note(plot_scene, results["scene"],
+                                                      out_dir / "scene3d_closed_loop.png", command="closed-loop"):
+        figures.append(out_dir / "scene3d_closed_loop.png")
+    return figures
 
 
 def _targeting_command(args) -> int:
     conditions = conditions_module.from_arguments(args)
     models = tuple(args.estimator) if args.estimator else None
     results = run_targeting_study(rounds=args.rounds, conditions=conditions, figure11_models=models,
-                                  table2_models=models)
+                                  table2_models=models, mcap_dir=Path(args.out) / "mcap" if args.mcap else None)
     write_targeting(results, Path(args.out))
     if not conditions.is_baseline:
         print(f"conditions: {conditions.label()}\n")
     print(targeting_markdown(results))
+    for path in results["mcap"]:
+        print(f"MCAP log: {path}")
     print(f"\nwritten to {args.out}")
     return 0
 
@@ -825,11 +909,14 @@ def _closed_loop_command(args) -> int:
     models = tuple(args.estimator) if args.estimator else None
     if models and not {"broyden", "fixed-rcm"} <= set(models):
         models = tuple(dict.fromkeys(("broyden", "fixed-rcm") + models))  # the speed-up compares these two
-    results = run_closed_loop_study(conditions=conditions, models=models)
+    results = run_closed_loop_study(conditions=conditions, models=models,
+                                    mcap_dir=Path(args.out) / "mcap" if args.mcap else None)
     write_closed_loop(results, Path(args.out))
     if not conditions.is_baseline:
         print(f"conditions: {conditions.label()}\n")
     print(closed_loop_markdown(results))
+    for path in results["mcap"]:
+        print(f"MCAP log: {path}")
     print(f"\nwritten to {args.out}")
     return 0
 
@@ -840,11 +927,15 @@ def register(subparsers) -> None:
     p.add_argument("--estimator", action="append", choices=estimator_names(),
                    help="model (repeatable; default: the paper's and the default estimator)")
     p.add_argument("--out", default="out/targeting", help="output folder (default out/targeting)")
+    p.add_argument("--mcap", action="store_true",
+                   help="also write each model's session as an MCAP log in OUT/mcap (Foxglove; docs/logs.md)")
     conditions_module.add_arguments(p)
     p.set_defaults(func=_targeting_command)
     p = subparsers.add_parser("closed-loop", help="closed loop at T (Eq. 18): updated vs fixed J, Figure 13")
     p.add_argument("--estimator", action="append", choices=estimator_names(),
                    help="model besides broyden and fixed-rcm (repeatable; default: the default estimator)")
     p.add_argument("--out", default="out/closed_loop", help="output folder (default out/closed_loop)")
+    p.add_argument("--mcap", action="store_true",
+                   help="also write each model's session as an MCAP log in OUT/mcap (Foxglove; docs/logs.md)")
     conditions_module.add_arguments(p)
     p.set_defaults(func=_closed_loop_command)
