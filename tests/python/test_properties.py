@@ -360,6 +360,9 @@ class SupervisorMachine(RuleBasedStateMachine):
         for _ in range(n):
             self.t += 1e-3
             self.sup.tick(self.t)
+        # A tick may latch a FAULT of its own (heal() while running moves the scripted state back to
+        # the nominal pose: an encoder jump): from then on the latch must hold like any other.
+        self.faulted = self.faulted or self.sup.mode == fw.Mode.FAULT
 
     @rule()
     def enable(self):
