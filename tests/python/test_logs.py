@@ -44,7 +44,9 @@ def rt_session(tmp_path_factory):
     report = fw.run_rt_session("sim", s.environment, tolerant_gains(), fw.BroydenEstimator(fw.PAPER_J_INIT),
                                s.workspace(), script="demo", duration=1.5, tip_move=[0, 0.001, 0],
                                log=str(folder / "rt.csv"), mcap=str(folder / "rt.mcap"), scene_rings=rings)
-    assert report.exit_code == 0, report.summary()
+    # 7: the tip move was still under way at the end (a loaded machine): the log is whole all the same
+    assert report.error == "" and report.log_error == "" and report.exit_code in (0, 7), report.summary()
+    assert (report.exit_code == 7) == report.tip_move_cut_by_end, report.summary()
     return folder / "rt.csv", folder / "rt.mcap", report, rings
 
 
