@@ -64,6 +64,7 @@ DEFAULT_ESTIMATORS = ["alam", "broyden"]
 # A tolerance on the sample period below which the log counts as regular.
 PERIOD_TOLERANCE = 0.05
 # Positions beyond this are not metres of a desk-sized robot.
+MIN_PROBE_AXIS_M = 1e-3  # W and T closer than this at the first sample give no insertion axis
 MAX_PLAUSIBLE_POSITION_M = 5.0
 # W faster than this between two samples: the time unit (or the data) is wrong.
 MAX_PLAUSIBLE_WRIST_SPEED_M_S = 5.0
@@ -430,6 +431,12 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
             f"{table.path}: {table.where[k]}: W moves {speed[k - 1]:.3g} m/s since {table.where[k - 1]} "
             f"(column {t_source!r} read as {unit}): more than {MAX_PLAUSIBLE_WRIST_SPEED_M_S:g} m/s — is the time "
             "unit right (--time-unit)?")
+
+    axis_length = float(np.linalg.norm(O_T[0] - O_W[0]))
+    if not axis_length >= MIN_PROBE_AXIS_M:  # the insertion frame's axis is W -> T at the first sample
+        raise LogFormatError(
+            f"{table.path}: {table.where[0]}: T is {axis_length:.3g} m from W (at least {MIN_PROBE_AXIS_M:g} m needed): "
+            "the insertion frame's axis runs from W to T at the first sample; are the W and T columns right (--map)?")
 
     modes = None
     if "mode" in present:

@@ -169,6 +169,18 @@ def test_log_in_millimetres_is_refused_naming_the_column_and_the_value(tmp_path,
     assert code == 2 and "Traceback" not in stderr and "'W_x'" in stderr
 
 
+@pytest.mark.parametrize("offset_m", [0.0, 2e-4])
+def test_a_first_sample_without_a_probe_axis_names_the_file_and_line(tmp_path, capsys, offset_m):
+    t, O_W, O_T = probe_through_pivot(n=100)
+    O_T = O_T.copy()
+    O_T[0] = O_W[0] + offset_m  # W and T (nearly) coincide: no insertion axis
+    path = write_csv(tmp_path / "w_is_t.csv", ["t", "W_x", "W_y", "W_z", "T_x", "T_y", "T_z"], [t, O_W, O_T])
+    with pytest.raises(replay.LogFormatError, match=r"w_is_t.csv: line 2: T is .* m from W"):
+        replay.read_log(path)
+    code, _, stderr = run_cli(["replay", str(path), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "Traceback" not in stderr and "line 2" in stderr and "InsertionFrame" not in stderr
+
+
 def test_nanosecond_time_is_detected_not_a_terabyte_resample(tmp_path, capsys):
     """ROS 2 writes epoch nanoseconds: the median step 1e7 is 10 ms only in ns."""
     t, O_W, O_T = probe_through_pivot(n=300)
