@@ -3,6 +3,7 @@
 #include <cctype>
 #include <string>
 
+#include "freewrist/config_error.hpp"
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/estimation/estimator.hpp"
 
@@ -31,6 +32,35 @@ void bind_control(py::module_& m) {
   bind_named_enum(m, "TipLaw", "Tip targeting law: OPEN_LOOP (Eq. 4) or CLOSED_LOOP at T (Eq. 18).", kTipLawNames);
   bind_named_enum(m, "MoveOutcome", "How a tip move ended.", kMoveOutcomeNames);
   bind_named_enum(m, "WorkspaceCheck", "Where a tip target is with respect to the workspace.", kWorkspaceCheckNames);
+  bind_named_enum(m, "TargetFrame", "Where a tip target is fixed: the base frame or the tissue.", kTargetFrameNames);
+  bind_named_enum(m, "OpenLoopModel", "How the open loop maps a tip displacement to a goal of W.", kOpenLoopModelNames);
+
+  py::class_<RigidProbeModel>(m, "RigidProbeModel", R"doc(
+The rigid probe turned by J (base frame): T(dW) = W_0 + dW + L normalise(u_0 + G dW),
+G = (I - u_0 u_0^T)(J - I) / L, L = |T_0 - W_0|; solve() is its exact inverse (Newton).)doc")
+      .def(py::init([](const py::object& W0, const py::object& T0, const py::object& J) {
+             RigidProbeModel model;
+             if (!model.set(as_vector3(W0, "O_W0"), as_vector3(T0, "O_T0"), as_matrix3(J, "O_J")))
+               throw ConfigError("RigidProbeModel: O_W0, O_T0 and O_J must be finite, O_W0 != O_T0");
+             return model;
+           }),
+           py::arg("O_W0"), py::arg("O_T0"), py::arg("O_J"))
+      .def_property_readonly("O_W0", [](const RigidProbeModel& r) { return Eigen::Vector3d(r.O_W0); })
+      .def_property_readonly("O_u0", [](const RigidProbeModel& r) { return Eigen::Vector3d(r.O_u0); })
+      .def_readonly("length_m", &RigidProbeModel::length_m)
+      .def_property_readonly("G", [](const RigidProbeModel& r) { return Eigen::Matrix3d(r.G); })
+      .def("tip", [](const RigidProbeModel& r, const py::object& dW) { return r.tip(as_vector3(dW, "O_dW")); },
+           py::arg("O_dW"))
+      .def("jacobian", [](const RigidProbeModel& r, const py::object& dW) { return r.jacobian(as_vector3(dW, "O_dW")); },
+           py::arg("O_dW"))
+      .def(
+          "solve",
+          [](const RigidProbeModel& r, const py::object& target, const py::object& initial) -> py::object {
+            Eigen::Vector3d dW;
+            if (!r.solve(as_vector3(target, "O_T_target"), as_vector3(initial, "O_dW_initial"), dW)) return py::none();
+            return py::cast(dW);
+          },
+          py::arg("O_T_target"), py::arg("O_dW_initial"), "dW with tip(dW) = target, or None.");
 
   py::class_<TargetingWorkspace> workspace(m, "TargetingWorkspace", R"doc(
 Where tip targets may be (base frame): a truncated cone (apex at the insertion
@@ -70,7 +100,23 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readonly("tip_error", &MoveResult::tip_error_m, "|T_end - T_target|, m.")
       .def_readonly("time_to_half_mm", &MoveResult::time_to_half_mm_s,
                     "From the start until |T - T_target| entered 0.5 mm for good, s (NaN: never).")
-      .def_readonly("estimator_updates", &MoveResult::estimator_updates);
+      .def_readonly("estimator_updates", &MoveResult::estimator_updates)
+      .def_readonly("target_frame", &MoveResult::target_frame)
+      .def_property_readonly("O_T_target_end", [](const MoveResult& r) { return Eigen::Vector3d(r.O_T_target_end); },
+                             "Where the target was at the end (moved with the tissue for TargetFrame.TISSUE), m.")
+      .def_readonly("identified", &MoveResult::identified, "An identification motion ran before the move.")
+      .def_readonly("t_request_s", &MoveResult::t_request_s)
+      .def_readonly("identification_s", &MoveResult::identification_s)
+      .def_readonly("refusal", &MoveResult::refusal, "REFUSED: why J still refused the move after the motion.")
+      .def_readonly("wrist_travel_max_m", &MoveResult::wrist_travel_max_m, "The largest |W - W_start|, m.");
+
+  py::class_<IdentificationConfig>(m, "IdentificationConfig",
+                                   "The identification motion before a move J would refuse (W excursions <= 2 mm).")
+      .def(py::init<>())
+      .def_readwrite("enabled", &IdentificationConfig::enabled)
+      .def_readwrite("amplitude_m", &IdentificationConfig::amplitude_m)
+      .def_readwrite("max_speed_m_s", &IdentificationConfig::max_speed_m_s)
+      .def_readwrite("cycles", &IdentificationConfig::cycles);
 
   py::class_<TargetingConfig>(m, "TargetingConfig", "Gains and limits of the tip laws.")
       .def(py::init<>())
@@ -81,6 +127,10 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readwrite("min_singular_value", &TargetingConfig::min_singular_value)
       .def_readwrite("estimator_decimation", &TargetingConfig::estimator_decimation)
       .def_readwrite("estimator_stale_periods", &TargetingConfig::estimator_stale_periods)
+      .def_readwrite("max_wrist_travel_m", &TargetingConfig::max_wrist_travel_m)
+      .def_readwrite("open_loop_model", &TargetingConfig::open_loop_model)
+      .def_readwrite("tissue_feedforward", &TargetingConfig::tissue_feedforward)
+      .def_readwrite("identification", &TargetingConfig::identification)
       .def_property(
           "fallback_J", [](const TargetingConfig& c) { return Eigen::Matrix3d(c.fallback_J); },
           [](TargetingConfig& c, const py::object& v) { c.fallback_J = as_matrix3(v, "fallback_J"); },
@@ -181,21 +231,27 @@ Modes DISABLED, FREE, LOCKED, ADJUSTMENT, FAULT; faults latch until recover().)d
       .def_property_readonly("workspace", &Supervisor::workspace, py::return_value_policy::copy)
       .def(
           "start_tip_move",
-          [](Supervisor& s, const py::object& target, TipLaw law, double tolerance, double timeout) {
+          [](Supervisor& s, const py::object& target, TipLaw law, double tolerance, double timeout,
+             TargetFrame target_frame) {
             TipMoveRequest request;
             request.O_T_target = as_vector3(target, "target");
             request.law = law;
             request.tolerance_m = tolerance;
             request.timeout_s = timeout;
+            request.target_frame = target_frame;
             return s.start_tip_move(request);
           },
           py::arg("target"), py::arg("law") = TipLaw::kOpenLoop, py::arg("tolerance") = 1e-4, py::arg("timeout") = 20.0,
+          py::arg("target_frame") = TargetFrame::kBase,
           R"doc(Move the tip T to target (base frame, m) in ADJUSTMENT.
 
 Refused with a CommandStatus (the robot then LOCKED where it is): no estimator,
 a non-finite target (REJECTED_INVALID), outside the workspace, J too
-ill-conditioned, W step too large. The move ends on arrival (within tolerance
-for the dwell time), timeout or fault; see move_result.)doc")
+ill-conditioned, W step too large (the last two only with
+targeting.identification off: otherwise the identification motion runs first
+and the move is made or ends REFUSED). The move ends on arrival (within
+tolerance for the dwell time), timeout, the W travel bound or fault; see
+move_result. target_frame: a base-frame target or one attached to the tissue.)doc")
       .def_property_readonly("move_result", &Supervisor::move_result, py::return_value_policy::copy)
       .def_property_readonly("move_active", &Supervisor::move_active)
       .def_property_readonly("last_workspace_check", &Supervisor::last_workspace_check)

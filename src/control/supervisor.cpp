@@ -1,5 +1,6 @@
 #include "freewrist/control/supervisor.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "freewrist/linalg.hpp"
@@ -235,6 +236,7 @@ void Supervisor::attach_estimator(JacobianEstimator* estimator) noexcept {
   estimator_ = estimator;
   ticks_since_estimate_ = 0;
   estimator_failures_in_a_row_ = 0;
+  tissue_ = TipTissueMotion{};
   if (estimator_) {
     estimator_->begin_sequence();
     refresh_jacobian();
@@ -243,6 +245,7 @@ void Supervisor::attach_estimator(JacobianEstimator* estimator) noexcept {
 
 void Supervisor::set_insertion_frame(const InsertionFrame& frame) noexcept {
   frame_ = frame;
+  tissue_ = TipTissueMotion{};
   if (estimator_) {
     estimator_->begin_sequence();
     refresh_jacobian();
@@ -260,11 +263,35 @@ void Supervisor::refresh_jacobian() noexcept {
   J_.O_J_inverse = frame_.J_to_base(clamped_inverse(I_J, tc.min_singular_value, &singular));
   J_.invertible = singular.allFinite() && singular(2) >= tc.min_singular_value;
   J_.O_J = frame_.J_to_base(I_J);
+  ++J_.version;
   record_.I_J = I_J;
 }
 
+void Supervisor::refresh_tissue_motion() noexcept {
+  const TissueMotionEstimate estimate = estimator_->tissue_motion();
+  const bool modelled = estimate.modelled && !estimator_fallback() && estimate.I_velocity_m_s.allFinite() &&
+                        estimate.I_breathing_m.allFinite();
+  if (!modelled) {
+    tissue_ = TipTissueMotion{};
+    return;
+  }
+  const Eigen::Vector3d O_breathing = frame_.vector_to_base(estimate.I_breathing_m);
+  const double period_s = config_.targeting.estimator_decimation * config_.period_s;
+  tissue_.O_breathing_velocity_m_s =
+      tissue_.modelled ? Eigen::Vector3d((O_breathing - tissue_.O_breathing_m) / period_s) : Eigen::Vector3d::Zero();
+  tissue_.O_breathing_m = O_breathing;
+  tissue_.O_velocity_m_s = frame_.vector_to_base(estimate.I_velocity_m_s);
+  tissue_.age_s = 0.0;
+  tissue_.modelled = true;
+}
+
 void Supervisor::run_estimator() noexcept {
-  if (!estimator_ || ++ticks_since_estimate_ < config_.targeting.estimator_decimation) return;
+  if (!estimator_) return;
+  if (++ticks_since_estimate_ < config_.targeting.estimator_decimation) {
+    // The breathing is extrapolated over at most two estimator periods.
+    tissue_.age_s = std::min(ticks_since_estimate_, 2 * config_.targeting.estimator_decimation) * config_.period_s;
+    return;
+  }
   ticks_since_estimate_ = 0;
   const EstimatorStatus status =
       estimator_->update_absolute(frame_.point_to_insertion(record_.O_W), frame_.point_to_insertion(record_.O_T));
@@ -281,6 +308,8 @@ void Supervisor::run_estimator() noexcept {
   // kSkipped can change J too (leaky estimators relax toward their prior).
   if (status == EstimatorStatus::kUpdated || status == EstimatorStatus::kSkipped || fallback_changed)
     refresh_jacobian();
+  // Every call advances the tissue states (even a rejected sample: time goes on).
+  refresh_tissue_motion();
 }
 
 // ------------------------------------------------------------------ tip targeting
@@ -299,11 +328,19 @@ CommandStatus Supervisor::start_tip_move(const TipMoveRequest& request) noexcept
   CommandStatus why = tip_.check_request(request, estimator_ != nullptr);
   if (why == CommandStatus::kAccepted) {
     refresh_jacobian();
-    why = tip_.check_jacobian(request, record_.O_T, J_);
+    why = tip_.check_jacobian(request, record_.O_W, record_.O_T, J_);
   }
-  if (why != CommandStatus::kAccepted) return refuse_move(why);
+  // No refusal for J alone before the motion that could teach it (identification).
+  const bool identify = why != CommandStatus::kAccepted && tip_.identification_may_help(why);
+  if (why != CommandStatus::kAccepted && !identify) return refuse_move(why);
   if (move_active()) end_move(MoveOutcome::kAborted, t_last_);
-  tip_.start(request, t_last_, record_.O_W, record_.O_T, J_);
+  if (identify) {
+    Eigen::Matrix3d O_axes;
+    for (int i = 0; i < 3; ++i) O_axes.col(i) = frame_.vector_to_base(Eigen::Vector3d::Unit(i));
+    tip_.start_identification(request, t_last_, record_.O_W, O_axes);
+  } else {
+    tip_.start(request, t_last_, record_.O_W, record_.O_T, J_);
+  }
   mode_ = Mode::kAdjustment;
   impedance_.reset();
   setpoint_.reset(record_.O_W);
@@ -404,7 +441,7 @@ Eigen::Vector3d Supervisor::law(double t_s, double dt_s) noexcept {
   const bool integrate = !limited_last_tick_;
   record_.O_T_setpoint = record_.O_T;
   if (mode_ == Mode::kAdjustment && move_active()) {
-    const TipStep step = tip_.step(t_s, dt_s, record_.O_W, record_.O_T, O_v_W, J_, integrate);
+    const TipStep step = tip_.step(t_s, dt_s, record_.O_W, record_.O_T, O_v_W, J_, tissue_, integrate);
     record_.O_T_setpoint = step.O_T_setpoint;
     if (step.outcome == MoveOutcome::kActive) {
       record_.O_W_setpoint = step.O_W_setpoint;

@@ -48,7 +48,11 @@ class TargetingOnTrocar : public ::testing::Test {
     TrocarConfig trocar;
     trocar.fulcrum_m = W0 + 0.2 * axis;
     tissue->set_trocar(trocar);
-    session = std::make_unique<SimSession>(SimBackendConfig{}, ApolloModel{}, ControllerConfig{}, tissue);
+    // The paper's laws: Eq. 4 linear, refusals at once (test_tip_control.cpp has what goes beyond).
+    ControllerConfig paper;
+    paper.targeting.open_loop_model = OpenLoopModel::kLinear;
+    paper.targeting.identification.enabled = false;
+    session = std::make_unique<SimSession>(SimBackendConfig{}, ApolloModel{}, paper, tissue);
     ASSERT_EQ(session->enable(), CommandStatus::kAccepted);
     session->run(200);
   }

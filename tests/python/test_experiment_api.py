@@ -111,7 +111,9 @@ def test_a_target_is_unreachable_when_the_true_J_is_below_the_threshold_even_if_
 def test_a_reachable_target_refused_for_the_estimates_conditioning_counts_as_a_refusal_among_reachable():
     rig = targeting.make_rig(fw.FixedEstimator(np.diag([-0.01, 1.0, -1.2])), scenario="trocar", explore_seed=None)
     record = targeting.move(rig, [0.001, 0.0, 0.0], "OPEN_LOOP", 4)
+    # A fixed J learns nothing from the identification motion: refused for good after it.
     assert record.reachable and record.outcome == "REFUSED" and record.cause == "REJECTED_ILL_CONDITIONED"
+    assert record.identified and record.status == "REJECTED_ILL_CONDITIONED"
     s = targeting.summarize_moves([record])
     assert s["refused_reachable"] == 1 and s["refusal_rate_reachable"] == 1.0 and s["done"] == 0
 
@@ -133,6 +135,7 @@ def test_a_fault_during_the_move_is_aborted_with_its_cause_not_done():
     ("ILL_CONDITIONED", [0.01, 0, 0], "ILL_CONDITIONED"),
     ("ILL_CONDITIONED", [0.07, 0, 0], "WRIST_TRAVEL"),  # the goal left the 6 cm travel bound
     ("ABORTED", [0.0, 0, 0], "MODE_CHANGE"),
+    ("WRIST_TRAVEL_LIMIT", [0.0, 0, 0], "WRIST_TRAVEL"),  # the supervisor's own outcome for the bound
 ])
 def test_abort_causes_are_told_apart(outcome, goal, cause):
     rig = SimpleNamespace(config=fw.ControllerConfig(), session=None)

@@ -15,7 +15,9 @@ from freewrist.experiments.conditions import Conditions
 
 
 def test_refusals_have_a_status_and_the_robot_holds():
-    rig = targeting.make_rig(fw.FixedEstimator(np.diag([-1.2, 1.0, -1.2])), explore_seed=None)
+    # Refused at once: the identification motion off (tests/python/test_tip_control.py has it on).
+    rig = targeting.make_rig(fw.FixedEstimator(np.diag([-1.2, 1.0, -1.2])), explore_seed=None,
+                             conditions=Conditions(identification=False))
     sup = rig.session.supervisor
     W_locked = np.array(sup.last_tick.O_W_setpoint)
     T = np.array(sup.last_tick.O_T)

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 
+#include "freewrist/control/named_enum.hpp"
 #include "freewrist/estimation/estimator.hpp"
 
 namespace freewrist {
@@ -31,6 +32,40 @@ struct SetpointLimits {
   void validate(const char* owner) const;
 };
 
+/// How the open loop maps a tip displacement to a goal of W.
+enum class OpenLoopModel : int {
+  kLinear = 0,      // Eq. 4: W_goal = W_0 + J^-1 (T_d - T_0)
+  kRigidProbe = 1,  // the rigid probe turned by J (tip_move_controller.hpp): the exact inverse, by Newton
+};
+
+inline constexpr NamedValue<OpenLoopModel> kOpenLoopModelNames[] = {
+    {OpenLoopModel::kLinear, "linear", "Eq. 4: W_goal = W_0 + J^-1 (T_d - T_0)"},
+    {OpenLoopModel::kRigidProbe, "rigid_probe",
+     "T = W + L normalise(u_0 + G dW) with G from J, inverted exactly: the depth lost by pivoting compensated"},
+};
+static_assert(lists_every_value_in_order(kOpenLoopModelNames), "kOpenLoopModelNames must list every OpenLoopModel");
+constexpr const char* to_string(OpenLoopModel model) noexcept { return name_in(kOpenLoopModelNames, model); }
+
+/// The identification motion a tip move may make before it is refused for
+/// an ill-conditioned J (or a W step too large): small out-and-back
+/// excursions of W along the insertion frame's x, z and y, in ADJUSTMENT,
+/// while the estimator runs; then J is checked again.
+struct IdentificationConfig {
+  /// false: a move J cannot take is refused at once.
+  bool enabled = true;
+  /// Peak excursion of W's set-point from where it starts (at most 2 mm).
+  double amplitude_m = 2e-3;
+  /// Peak speed of W's set-point. An estimator learns from samples with
+  /// |dW| >= r_eps (0.1 mm per 10 ms: 10 mm/s); ADJUSTMENT's own limit.
+  double max_speed_m_s = 0.02;
+  /// Out-and-back excursions per axis.
+  int cycles = 2;
+
+  /// The longest excursion allowed.
+  static constexpr double kMaxAmplitudeM = 2e-3;
+  void validate(const char* owner) const;
+};
+
 /// Gains and limits of the tip laws (in ControllerConfig).
 struct TargetingConfig {
   /// Eq. 18 gains, acting on J^-1 e_T (a W-space error): same scale as LOCKED.
@@ -43,6 +78,17 @@ struct TargetingConfig {
   /// A move that would take W further than this from where it starts is
   /// refused (J^-1 too large: a tiny J would command a large step).
   double max_wrist_step_m = 0.06;
+  /// W further than this from where the move started ends the move
+  /// (MoveOutcome kWristTravelLimit, LOCKED there): a wrong J cannot drive
+  /// W away. The open loop's goal is held to it as well.
+  double max_wrist_travel_m = 0.06;
+  /// The open loop's model of how W moves T.
+  OpenLoopModel open_loop_model = OpenLoopModel::kRigidProbe;
+  /// The closed loop adds the tissue's own motion d (JacobianEstimator::
+  /// tissue_motion(), when the estimator models it) to W's desired
+  /// velocity: v_W,d = J^-1 (v_T,d - v_d). false: feedback only.
+  bool tissue_feedforward = true;
+  IdentificationConfig identification;
   /// J with a singular value below this is refused / stops a move.
   double min_singular_value = 0.05;
   /// The estimator runs every this many ticks (10 ms at 1 kHz, as the paper).

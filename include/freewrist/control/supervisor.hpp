@@ -88,6 +88,9 @@ class Supervisor {
   /// Start moving the tip to a target (ADJUSTMENT). Refused with a status,
   /// the robot then LOCKED where it is, for: no estimator, a target outside
   /// the workspace or non-finite, a J too ill-conditioned, a W step too large.
+  /// The last two only with targeting.identification off: otherwise the move
+  /// is accepted, starts with the identification motion, and is then either
+  /// made or ends kRefused (move_result().refusal says why).
   CommandStatus start_tip_move(const TipMoveRequest& request) noexcept;
   const MoveResult& move_result() const noexcept { return tip_.result(); }
   /// Why the last refused tip move was outside the workspace (kInside otherwise).
@@ -96,6 +99,9 @@ class Supervisor {
   /// J in the base frame and its safe inverse (refreshed at each estimator update).
   const Eigen::Matrix3d& jacobian_in_base() const noexcept { return J_.O_J; }
   const Eigen::Matrix3d& jacobian_inverse_in_base() const noexcept { return J_.O_J_inverse; }
+  /// The tissue's own motion the closed loop feeds forward (base frame; modelled = false
+  /// when the estimator models none or is stale).
+  const TipTissueMotion& tissue_motion() const noexcept { return tissue_; }
   std::uint64_t estimator_updates() const noexcept { return estimator_updates_; }
   /// True while the estimator is stale: its last targeting.estimator_stale_periods
   /// calls all failed (REJECTED or REVERTED). Targeting then uses
@@ -139,6 +145,7 @@ class Supervisor {
   void latch_fault(FaultCause cause) noexcept;
   void capture_lock() noexcept;
   void refresh_jacobian() noexcept;
+  void refresh_tissue_motion() noexcept;
   void run_estimator() noexcept;
   void end_move(MoveOutcome outcome, double t_s) noexcept;
   CommandStatus refuse_move(CommandStatus why) noexcept;
@@ -171,6 +178,7 @@ class Supervisor {
   std::uint64_t estimator_updates_ = 0;
   int estimator_failures_in_a_row_ = 0;
   TargetingJacobian J_;
+  TipTissueMotion tissue_;  // the estimator's d in the base frame, at its last update
   FlightRecorder recorder_;  // last: its buffers are sized from config_
 };
 

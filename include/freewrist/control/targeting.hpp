@@ -17,6 +17,7 @@
 
 #include "freewrist/control/controller_config.hpp"
 #include "freewrist/control/laws.hpp"
+#include "freewrist/control/modes.hpp"
 #include "freewrist/control/named_enum.hpp"
 
 namespace freewrist {
@@ -39,6 +40,8 @@ enum class MoveOutcome : int {
   kFault = 4,
   kIllConditioned = 5,
   kAborted = 6,
+  kWristTravelLimit = 7,
+  kRefused = 8,
 };
 
 inline constexpr NamedValue<MoveOutcome> kMoveOutcomeNames[] = {
@@ -49,6 +52,22 @@ inline constexpr NamedValue<MoveOutcome> kMoveOutcomeNames[] = {
     {MoveOutcome::kFault, "fault", "the supervisor faulted during the move"},
     {MoveOutcome::kIllConditioned, "ill_conditioned", "J became too ill-conditioned to invert safely: stopped"},
     {MoveOutcome::kAborted, "aborted", "another mode was requested"},
+    {MoveOutcome::kWristTravelLimit, "wrist_travel_limit",
+     "W reached max_wrist_travel_m from where the move started (or the open loop's goal would): stopped"},
+    {MoveOutcome::kRefused, "refused",
+     "after the identification motion J was still too ill-conditioned or the W step too large (MoveResult.refusal)"},
+};
+
+/// Where a tip target is fixed.
+enum class TargetFrame : int {
+  kBase = 0,    // fixed in the base frame
+  kTissue = 1,  // attached to the tissue: moves with the estimated breathing
+};
+
+inline constexpr NamedValue<TargetFrame> kTargetFrameNames[] = {
+    {TargetFrame::kBase, "base", "fixed in the base frame: the tip holds it despite the tissue's motion"},
+    {TargetFrame::kTissue, "tissue",
+     "attached to the tissue: moves with the breathing the estimator sees (fixed if it models none)"},
 };
 
 enum class WorkspaceCheck : int {
@@ -71,10 +90,12 @@ inline constexpr NamedValue<WorkspaceCheck> kWorkspaceCheckNames[] = {
 static_assert(lists_every_value_in_order(kTipLawNames), "kTipLawNames must list every TipLaw in order");
 static_assert(lists_every_value_in_order(kMoveOutcomeNames), "kMoveOutcomeNames must list every MoveOutcome");
 static_assert(lists_every_value_in_order(kWorkspaceCheckNames), "kWorkspaceCheckNames must list every WorkspaceCheck");
+static_assert(lists_every_value_in_order(kTargetFrameNames), "kTargetFrameNames must list every TargetFrame");
 
 constexpr const char* to_string(TipLaw law) noexcept { return name_in(kTipLawNames, law); }
 constexpr const char* to_string(MoveOutcome outcome) noexcept { return name_in(kMoveOutcomeNames, outcome); }
 constexpr const char* to_string(WorkspaceCheck check) noexcept { return name_in(kWorkspaceCheckNames, check); }
+constexpr const char* to_string(TargetFrame frame) noexcept { return name_in(kTargetFrameNames, frame); }
 
 /// Where a tip target may be (the paper, Sec. 2): a truncated cone of 40 deg
 /// top angle with its apex at the insertion point, and a small mobility of the
@@ -102,7 +123,11 @@ struct TipMoveRequest {
   /// Arrival: closed loop |T - T_target| <= tolerance; open loop (which cannot
   /// see the tip error) |W - W_goal| <= tolerance with its set-point arrived.
   double tolerance_m = 0.1e-3;
+  /// From the start of the move proper (after an identification motion).
   double timeout_s = 20.0;
+  /// Closed loop: a base-frame target, or one attached to the tissue (the
+  /// open loop, blind to T, treats both as base-frame targets).
+  TargetFrame target_frame = TargetFrame::kBase;
 };
 
 struct MoveResult {
@@ -115,11 +140,50 @@ struct MoveResult {
   Eigen::Vector3d O_T_end = Eigen::Vector3d::Zero();
   Eigen::Vector3d O_W_start = Eigen::Vector3d::Zero();
   Eigen::Vector3d O_W_goal = Eigen::Vector3d::Zero();  // open loop: the last goal of W
-  /// |T_end - T_target| (the full 3-D error).
+  TargetFrame target_frame = TargetFrame::kBase;
+  /// Where the target was at the end (moved with the tissue for kTissue).
+  Eigen::Vector3d O_T_target_end = Eigen::Vector3d::Zero();
+  /// |T_end - O_T_target_end| (the full 3-D error).
   double tip_error_m = 0.0;
   /// From the start to the instant |T - T_target| entered 0.5 mm for good; NaN if it never did.
   double time_to_half_mm_s = 0.0;
-  int estimator_updates = 0;  // J updates applied during the move
+  int estimator_updates = 0;  // J updates applied during the move (identification included)
+  /// An identification motion ran before the move (J refused it at first).
+  bool identified = false;
+  double t_request_s = 0.0;       // when the move was asked (t_start_s once the identification is over)
+  double identification_s = 0.0;  // how long the identification motion took
+  /// kRefused: why J still refused the move after the identification.
+  CommandStatus refusal = CommandStatus::kAccepted;
+  /// The largest |W - O_W_start| during the move.
+  double wrist_travel_max_m = 0.0;
+};
+
+/// The rigid probe turned by J: with W_0, T_0 where a move starts, L = |T_0 - W_0|
+/// and u_0 = (T_0 - W_0) / L,
+///
+///   T(dW) = W_0 + dW + L normalise(u_0 + G dW),   G = (I - u_0 u_0^T)(J - I) / L.
+///
+/// Its Jacobian at dW = 0 is J with the axial row u_0^T J replaced by u_0^T
+/// (a rigid probe's tip moves along itself only as W does); beyond first
+/// order it keeps |T - W| = L, so the depth a pivoting probe loses,
+/// L (1 - cos theta), is in the model. solve() inverts it exactly (Newton,
+/// from the linear J^-1 step). Base frame. Every call allocates nothing and throws nothing.
+struct RigidProbeModel {
+  Eigen::Vector3d O_W0 = Eigen::Vector3d::Zero();
+  Eigen::Vector3d O_u0 = Eigen::Vector3d::UnitX();
+  double length_m = 1.0;
+  Eigen::Matrix3d G = Eigen::Matrix3d::Zero();
+
+  /// false for a non-finite input or W_0 = T_0 (the model then is left unchanged).
+  bool set(const Eigen::Vector3d& O_W0, const Eigen::Vector3d& O_T0, const Eigen::Matrix3d& O_J) noexcept;
+  Eigen::Vector3d tip(const Eigen::Vector3d& O_dW) const noexcept;
+  /// dT/d(dW) at dW (analytic).
+  Eigen::Matrix3d jacobian(const Eigen::Vector3d& O_dW) const noexcept;
+  /// dW with tip(dW) = O_T_target within tolerance_m, Newton from O_dW_initial;
+  /// false (O_dW_out untouched) if it does not converge in max_iterations,
+  /// meets a singular Jacobian or a non-finite value.
+  bool solve(const Eigen::Vector3d& O_T_target, const Eigen::Vector3d& O_dW_initial, Eigen::Vector3d& O_dW_out,
+             double tolerance_m = 1e-9, int max_iterations = 30) const noexcept;
 };
 
 }  // namespace freewrist

@@ -11,7 +11,10 @@ study command).
 
 Flags (every study command takes them): ``--no-breathing``, ``--no-creep``, ``--no-quantisation``
 (exact encoders), ``--linear-tissue`` (no stiffening with deflection), ``--no-friction`` (shaft
-friction), ``--no-explore`` (no FREE sweep before the moves), ``--min-singular-value X`` (the refusal
+friction), ``--no-explore`` (no FREE sweep before the moves), ``--no-identification`` (no
+identification motion before a refusal), ``--linear-open-loop`` (the paper's Eq. 4 instead of the
+rigid-probe open loop), ``--no-feedforward`` (the closed loop without the tissue motion's
+feed-forward), ``--min-singular-value X`` (the refusal
 threshold of J), ``--estimator-param NAME=VALUE`` (repeatable, e.g. ``alpha=0.05``: on top of the
 paper's parameters).
 """
@@ -38,6 +41,9 @@ class Conditions:
     stiffening: bool = True         # every element's stiffening_length_m (the foam's nonlinearity)
     friction: bool = True           # the shaft's friction
     explore: bool = True            # the clinician's FREE sweep before the moves
+    identification: bool = True     # the identification motion before a move J would refuse
+    rigid_open_loop: bool = True    # the open loop's rigid-probe model (off: the paper's Eq. 4)
+    feedforward: bool = True        # the closed loop's feed-forward of the tissue's motion
     min_singular_value: float | None = None  # None: ControllerConfig's default
     estimator_params: tuple = field(default_factory=tuple)  # ((name, value), ...) on top of the paper's
 
@@ -77,10 +83,18 @@ class Conditions:
 
     def controller_config(self, base: core.ControllerConfig | None = None) -> core.ControllerConfig:
         config = base if base is not None else core.ControllerConfig()
+        targeting = config.targeting
         if self.min_singular_value is not None:
-            targeting = config.targeting
             targeting.min_singular_value = float(self.min_singular_value)
-            config.targeting = targeting
+        if not self.identification:
+            identification = targeting.identification
+            identification.enabled = False
+            targeting.identification = identification
+        if not self.rigid_open_loop:
+            targeting.open_loop_model = core.OpenLoopModel.LINEAR
+        if not self.feedforward:
+            targeting.tissue_feedforward = False
+        config.targeting = targeting
         return config
 
     @property
@@ -92,10 +106,13 @@ class Conditions:
     def label(self) -> str:
         parts = [name for name, on in (("breathing", self.breathing), ("creep", self.creep),
                                        ("quantisation", self.quantize_encoders), ("friction", self.friction),
-                                       ("FREE sweep", self.explore)) if not on]
+                                       ("FREE sweep", self.explore), ("identification motion", self.identification),
+                                       ("feed-forward", self.feedforward)) if not on]
         words = [f"{p} off" for p in parts]
         if not self.stiffening:
             words.append("linear tissue")
+        if not self.rigid_open_loop:
+            words.append("linear open loop (Eq. 4)")
         if self.min_singular_value is not None:
             words.append(f"refusal threshold {self.min_singular_value:g}")
         words += [f"{k} = {v:g}" for k, v in self.estimator_params]
@@ -105,7 +122,9 @@ class Conditions:
         flags = [flag for flag, on in (("--no-breathing", self.breathing), ("--no-creep", self.creep),
                                        ("--no-quantisation", self.quantize_encoders),
                                        ("--linear-tissue", self.stiffening), ("--no-friction", self.friction),
-                                       ("--no-explore", self.explore)) if not on]
+                                       ("--no-explore", self.explore), ("--no-identification", self.identification),
+                                       ("--linear-open-loop", self.rigid_open_loop),
+                                       ("--no-feedforward", self.feedforward)) if not on]
         if self.min_singular_value is not None:
             flags += ["--min-singular-value", f"{self.min_singular_value:g}"]
         for k, v in self.estimator_params:
@@ -115,6 +134,8 @@ class Conditions:
     def as_dict(self) -> dict:
         return {"breathing": self.breathing, "creep": self.creep, "quantize_encoders": self.quantize_encoders,
                 "stiffening": self.stiffening, "friction": self.friction, "explore": self.explore,
+                "identification": self.identification, "rigid_open_loop": self.rigid_open_loop,
+                "feedforward": self.feedforward,
                 "min_singular_value": self.min_singular_value, "estimator_params": dict(self.estimator_params)}
 
 
@@ -130,6 +151,12 @@ def add_arguments(parser) -> None:
     g.add_argument("--linear-tissue", action="store_true", help="no stiffening with deflection")
     g.add_argument("--no-friction", action="store_true", help="no friction on the probe's shaft")
     g.add_argument("--no-explore", action="store_true", help="no FREE sweep by the hand before the moves")
+    g.add_argument("--no-identification", action="store_true",
+                   help="refuse a move J cannot take at once (no identification motion first)")
+    g.add_argument("--linear-open-loop", action="store_true",
+                   help="the open loop of the paper (Eq. 4) instead of the rigid-probe model")
+    g.add_argument("--no-feedforward", action="store_true",
+                   help="the closed loop without the feed-forward of the tissue's motion")
     g.add_argument("--min-singular-value", type=float_in(0.0, 1e3, lo_open=True), help="J's refusal threshold (default: the controller's)")
     g.add_argument("--estimator-param", action="append", default=[], metavar="NAME=VALUE",
                    help="an estimator parameter on top of the paper's (repeatable), e.g. alpha=0.05")
@@ -148,6 +175,8 @@ def from_arguments(args) -> Conditions:
     return Conditions(breathing=not args.no_breathing, creep=not args.no_creep,
                       quantize_encoders=not args.no_quantisation, stiffening=not args.linear_tissue,
                       friction=not args.no_friction, explore=not args.no_explore,
+                      identification=not args.no_identification, rigid_open_loop=not args.linear_open_loop,
+                      feedforward=not args.no_feedforward,
                       min_singular_value=args.min_singular_value, estimator_params=tuple(params.items()))
 
 

@@ -144,7 +144,7 @@ def patient_moves(seed: int, estimator, *, population: str = "vagina", law="OPEN
                   explore_sweep_m=EXPLORE_SWEEP_M, explore_seed: int | None = None, config=None,
                   estimator_params: dict | None = None, edit_scenario=None, targets=TARGETS, rounds: int = 1,
                   timeout_s: float | None = None, tolerance_m: float | None = None,
-                  scenario: str = BASE_SCENARIO) -> list[dict]:
+                  scenario: str = BASE_SCENARIO, target_frame: str = "BASE") -> list[dict]:
     """Patient ``seed`` of ``population``, one estimator (a name of targeting.paper_estimator, with
     ``estimator_params`` and ``conditions.estimator_params`` on top of the paper's), one law: the moves
     to ``targets`` (square_targets(half_side_m) numbers), each from the centre, ``rounds`` times, after
@@ -155,7 +155,8 @@ def patient_moves(seed: int, estimator, *, population: str = "vagina", law="OPEN
     fields); ``config`` is the controller's. The closed loop's hold: the controller's dwell, stretched
     to ``hold_s`` (default HOLD_S) unless ``config`` is given (then its dwell is the hold); tolerance
     and timeout default to the law's (0.5 mm and CLOSED_LOOP_TIMEOUT_S closed; the move's and
-    OPEN_LOOP_TIMEOUT_S open). A seed reproduces the rows exactly.
+    OPEN_LOOP_TIMEOUT_S open). ``target_frame``: BASE or TISSUE (closed loop: targets attached to the
+    tissue, scored against the organ's motion). A seed reproduces the rows exactly.
     """
     law = _law_name(law)
     raw = patient_data(seed, population, scenario)
@@ -180,7 +181,8 @@ def patient_moves(seed: int, estimator, *, population: str = "vagina", law="OPEN
                           tolerance=tolerance_m if tolerance_m is not None else
                           (CLOSED_LOOP_TOLERANCE_M if closed else None),
                           timeout=timeout_s if timeout_s is not None else
-                          (CLOSED_LOOP_TIMEOUT_S if closed else OPEN_LOOP_TIMEOUT_S))
+                          (CLOSED_LOOP_TIMEOUT_S if closed else OPEN_LOOP_TIMEOUT_S),
+                          target_frame=target_frame)
             rows.append({"round": round_index, **asdict(record), "true_J": true_J})
             return_to_centre(rig)
     return rows
@@ -311,6 +313,10 @@ def _f(x: float, digits: int = 2) -> str:
     return "–" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
 
 
+def _identified(s: dict) -> str:
+    return f"{s.get('identified', 0)} ({s.get('identified_done', 0)})"
+
+
 def monte_carlo_markdown(mc: dict) -> str:
     who = f"{mc['patients']} randomised patients ({mc['population']})"
     conditions = "" if mc["conditions_label"] == "as shipped" else f", {mc['conditions_label']}"
@@ -321,10 +327,11 @@ def monte_carlo_markdown(mc: dict) -> str:
             lines += [f"## Monte Carlo, open loop: {who}, 8 moves each (seed {mc['seed']}{conditions})", "",
                       f"`{command_line(mc)}`. Errors over done moves (ARRIVED or TIMEOUT) only.", "",
                       "| estimator | moves | reachable | done | aborted (why) | refused (why) | refused / reachable |"
+                      " identification motions (then done) |"
                       " median 3-D error (mm) | p95 3-D (mm) | median lateral (mm) | p95 lateral (mm) |",
-                      "|---|---|---|---|---|---|---|---|---|---|---|"]
+                      "|---|---|---|---|---|---|---|---|---|---|---|---|"]
             for name, s in summary.items():
-                lines.append(f"| {name} | {accounting_cells(s)} | {_f(s['error_3d_mm_median'])} |"
+                lines.append(f"| {name} | {accounting_cells(s)} | {_identified(s)} | {_f(s['error_3d_mm_median'])} |"
                              f" {_f(s['error_3d_mm_p95'])} | {_f(s['error_mm_median'])} | {_f(s['error_mm_p95'])} |")
         else:
             lines += [f"## Monte Carlo, closed loop at T: {who}, 8 base-frame targets each (seed {mc['seed']}"
@@ -334,13 +341,15 @@ def monte_carlo_markdown(mc: dict) -> str:
                       " that window, over done moves; tissue-attached: the same tip against a target moving with"
                       " the organ's breathing.", "",
                       "| estimator | moves | reachable | done | aborted (why) | refused (why) | refused / reachable |"
+                      " identification motions (then done) |"
                       " within 0.5 mm / reachable | hold max error median (mm) | p95 (mm) |"
                       " tissue-attached max median (mm) | p95 (mm) |",
-                      "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                      "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
             for name, s in summary.items():
                 within = (f"{s['within_half_mm_reachable']}/{s['reachable']} ({100 * s['within_rate_reachable']:.0f} %)"
                           if s["reachable"] else "–")
-                lines.append(f"| {name} | {accounting_cells(s)} | {within} | {_f(s['hold_error_max_mm_median'])} |"
+                lines.append(f"| {name} | {accounting_cells(s)} | {_identified(s)} | {within} |"
+                             f" {_f(s['hold_error_max_mm_median'])} |"
                              f" {_f(s['hold_error_max_mm_p95'])} | {_f(s['tissue_error_max_mm_median'])} |"
                              f" {_f(s['tissue_error_max_mm_p95'])} |")
         lines.append("")

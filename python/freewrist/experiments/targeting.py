@@ -297,6 +297,10 @@ class MoveRecord:
     time_to_half_mm_s: float    # from the start until |T - T_target| entered 0.5 mm for good (NaN: never)
     J_start: list = field(default_factory=list)
     cause: str = ""             # REFUSED: the CommandStatus; ABORTED: ILL_CONDITIONED, WRIST_TRAVEL, FAULT (<cause>), MODE_CHANGE
+    identified: bool = False    # an identification motion ran first (J refused the move before it)
+    identification_s: float = 0.0
+    target_frame: str = "BASE"  # BASE | TISSUE (closed loop: the target moves with the estimated breathing)
+    wrist_travel_max_mm: float = float("nan")  # the largest |W - W_start| during the move
     supervisor_outcome: str = ""  # the C++ MoveOutcome
     reachable: bool = True
     unreachable_reasons: list = field(default_factory=list)
@@ -335,6 +339,8 @@ def _abort_cause(rig: TargetingRig, result) -> str:
     explicit = getattr(result, "cause", None)  # a MoveResult that names its own cause
     if explicit is not None and getattr(explicit, "name", "NONE") != "NONE":
         return explicit.name
+    if name == "WRIST_TRAVEL_LIMIT":
+        return "WRIST_TRAVEL"
     if name == "ILL_CONDITIONED":
         max_step = _targeting_limit(rig.config or rig.session.supervisor.config, "max_wrist_step_m", "max_wrist_step")
         # The same outcome ends a move whose W goal left the travel bound: told apart by the last goal.
@@ -369,8 +375,18 @@ def scored_within(outcome: str, hold_error_max_mm: float) -> bool:
     return bool(outcome == "ARRIVED" and hold_error_max_mm <= HALF_MM * 1e3)
 
 
-def _run_move(rig: TargetingRig, offset, law, index: int, tolerance, timeout: float, hold_s):
+def _target_frame(frame):
+    if isinstance(frame, core.TargetFrame):
+        return frame
+    try:
+        return getattr(core.TargetFrame, str(frame).upper())
+    except AttributeError:
+        raise ValueError(f"target_frame: expected BASE or TISSUE (got {frame!r})") from None
+
+
+def _run_move(rig: TargetingRig, offset, law, index: int, tolerance, timeout: float, hold_s, target_frame="BASE"):
     law = _tip_law(law)
+    target_frame = _target_frame(target_frame)
     try:
         I_offset = np.asarray(offset, float)
     except (TypeError, ValueError):
@@ -391,13 +407,23 @@ def _run_move(rig: TargetingRig, offset, law, index: int, tolerance, timeout: fl
                   true_min_singular_value=reach.true_min_singular_value,
                   true_wrist_step_mm=reach.true_wrist_step_m * 1e3, workspace_check=reach.workspace_check,
                   t_start_s=float(rig.session.time))
-    status = supervisor.start_tip_move(target, law, tolerance, timeout)
+    common["target_frame"] = target_frame.name
+    status = supervisor.start_tip_move(target, law, tolerance, timeout, target_frame)
+    nan = float("nan")
     if status != core.CommandStatus.ACCEPTED:
-        nan = float("nan")
         return MoveRecord(index, law.name, status.name, "REFUSED", (I_offset * 1e3).tolist(), [nan] * 3, nan, nan,
                           nan, 0.0, nan, cause=status.name, **common), None
-    trajectory = rig.session.run_until_move_ends(int(round((timeout + 1.0) / rig.session.period)))
+    identification_s = 0.0
+    if supervisor.move_result.identified:  # the identification motion first: the move's own time after it
+        identification_s = identification_duration_s(supervisor.config)
+    trajectory = rig.session.run_until_move_ends(
+        int(round((timeout + identification_s + 1.0) / rig.session.period)))
     result = supervisor.move_result
+    if result.outcome == core.MoveOutcome.REFUSED:  # still refused after the identification motion
+        return MoveRecord(index, law.name, result.refusal.name, "REFUSED", (I_offset * 1e3).tolist(), [nan] * 3, nan,
+                          nan, nan, 0.0, nan, cause=result.refusal.name, supervisor_outcome="REFUSED",
+                          identified=True, identification_s=float(result.identification_s),
+                          estimator_updates=int(result.estimator_updates), **common), trajectory
     if result.outcome == core.MoveOutcome.ACTIVE:  # cannot happen (the timeout ends it): stop it, say so
         supervisor.request_mode(core.Mode.LOCKED)
         result = supervisor.move_result
@@ -414,6 +440,7 @@ def _run_move(rig: TargetingRig, offset, law, index: int, tolerance, timeout: fl
     O_T_true = np.asarray(trajectory.O_T_true)
     hold = hold_errors(np.asarray(trajectory.t), O_T_true, target, organ_motion(rig.scenario), float(result.t_start),
                        hold_s)
+    scored = hold["tissue_error_max_mm"] if target_frame == core.TargetFrame.TISSUE else hold["hold_error_max_mm"]
     record = MoveRecord(
         target=index, law=law.name, status=status.name, outcome=outcome,
         desired_mm=(I_offset * 1e3).tolist(), achieved_mm=(achieved * 1e3).tolist(),
@@ -423,21 +450,34 @@ def _run_move(rig: TargetingRig, offset, law, index: int, tolerance, timeout: fl
         error_3d_true_mm=float(np.linalg.norm(O_T_true[-1] - target) * 1e3),
         estimator_updates=int(result.estimator_updates),
         fallback_ticks=int(np.count_nonzero(np.asarray(trajectory.estimator_fallback))),
-        hold_s=float(hold_s), **hold, within_half_mm=scored_within(outcome, hold["hold_error_max_mm"]), **common)
+        hold_s=float(hold_s), **hold, within_half_mm=scored_within(outcome, scored),
+        identified=bool(result.identified), identification_s=float(result.identification_s),
+        wrist_travel_max_mm=float(result.wrist_travel_max_m * 1e3), **common)
     return record, trajectory
 
 
+def identification_duration_s(config) -> float:
+    """How long the identification motion lasts (the controller's IdentificationConfig), s."""
+    identification = config.targeting.identification
+    return (3 * identification.cycles + 1) * math.pi * identification.amplitude_m / identification.max_speed_m_s
+
+
+
 def move(rig: TargetingRig, offset, law, index: int = 0, tolerance: float | None = None, timeout: float = 30.0,
-         hold_s: float | None = None) -> MoveRecord:
+         hold_s: float | None = None, target_frame="BASE") -> MoveRecord:
     """One tip move by ``offset`` (insertion frame of the rig, m) from where the tip is, run to its end.
 
     ``law``: core.TipLaw or "OPEN_LOOP"/"CLOSED_LOOP"; ``index``: the caller's label of the move
     (MoveRecord.target). ``tolerance`` (m): on W for the open loop (default 0.3 mm), on T for the closed
     loop (default 0.1 mm); ``timeout`` (s). ``hold_s``: the window before the end of the move the hold
     errors are taken over (default the controller's dwell). Reachability is judged on the simulator's
-    truth before the move starts; the robot holds LOCKED where the move ended.
+    truth before the move starts; the robot holds LOCKED where the move ended. ``target_frame``:
+    "BASE" (a target fixed in the base frame) or "TISSUE" (closed loop: attached to the tissue, moving
+    with the breathing the estimator sees; its score is then the tissue-attached error). A move J would
+    refuse first makes the identification motion (record.identified) unless the controller's
+    targeting.identification is off; ``timeout`` counts from the move proper.
     """
-    return _run_move(rig, offset, law, index, tolerance, timeout, hold_s)[0]
+    return _run_move(rig, offset, law, index, tolerance, timeout, hold_s, target_frame)[0]
 
 
 # ------------------------------------------------------------------ honest summaries
@@ -488,6 +528,10 @@ def summarize_moves(records) -> dict:
         "within_half_mm_reachable": within_reachable,
         "within_rate_reachable": within_reachable / len(reachable) if reachable else float("nan"),
         "fallback_moves": sum(1 for r in rows if r.get("fallback_ticks", 0) > 0),
+        # the identification motion: how often it was needed, and how often the move was then made
+        "identified": sum(1 for r in rows if r.get("identified")),
+        "identified_reachable": sum(1 for r in reachable if r.get("identified")),
+        "identified_done": sum(1 for r in rows if r.get("identified") and r["outcome"] in DONE),
         "accuracy_percent": float(100 * np.mean([r["accuracy"] for r in done])) if done else float("nan"),
         "duration_s_mean": float(np.mean([r["duration_s"] for r in done])) if done else float("nan"),
     }

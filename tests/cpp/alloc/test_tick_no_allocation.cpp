@@ -1,6 +1,8 @@
 // The 1 kHz tick allocates nothing: counted over 10,000 ticks in every mode.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <memory>
 #include <new>
 
 #include <Eigen/Core>
@@ -98,6 +100,81 @@ TEST(NoAllocation, TicksWithTheEstimatorAndTipMovesAllocateNothing) {
   EXPECT_EQ(open_loop, 0u);
   EXPECT_EQ(counter2.allocations(), 0u);
   EXPECT_GT(broyden.health().updates_applied, 10u);
+  EXPECT_NE(supervisor.mode(), Mode::kFault);
+}
+
+// An estimator that models the tissue's motion (a constant drift and a
+// breathing that turns with the calls), for the closed loop's feed-forward.
+class ModelledTissue final : public JacobianEstimator {
+ public:
+  explicit ModelledTissue(const Eigen::Matrix3d& J) : JacobianEstimator("ModelledTissue", J, 1e-4, {}) {}
+  const char* name() const noexcept override { return "modelled-tissue"; }
+  EstimatorStatus update(const Eigen::Vector3d&, const Eigen::Vector3d&) noexcept override {
+    phase_ += 0.02;
+    return finish(EstimatorStatus::kUpdated);
+  }
+  std::unique_ptr<JacobianEstimator> clone() const override { return std::make_unique<ModelledTissue>(*this); }
+  TissueMotionEstimate tissue_motion() const noexcept override {
+    TissueMotionEstimate d;
+    d.modelled = true;
+    d.I_breathing_m = Eigen::Vector3d(1e-3 * std::sin(phase_), 0.0, 0.0);
+    d.I_displacement_m = d.I_breathing_m;
+    d.I_velocity_m_s = Eigen::Vector3d(2e-3 * std::cos(phase_), 0.0, 1e-5);
+    d.breathing_frequency_hz = 0.3;
+    return d;
+  }
+
+ private:
+  double phase_ = 0.0;
+};
+
+TEST(NoAllocation, IdentificationRigidOpenLoopFeedForwardAndTissueTargetsAllocateNothing) {
+  const Eigen::Vector3d W0 = Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad());
+  auto tissue = std::make_shared<TissueEnvironment>(TissueEnvironmentConfig{});
+  TrocarConfig trocar;
+  trocar.fulcrum_m = W0 + 0.2 * NominalPose::probe_axis_in_base();
+  tissue->set_trocar(trocar);
+  SimBackend backend{SimBackendConfig{}, tissue};
+  ControllerConfig config;
+  ASSERT_EQ(config.targeting.open_loop_model, OpenLoopModel::kRigidProbe);
+  ASSERT_TRUE(config.targeting.identification.enabled);
+  Supervisor supervisor(backend, ApolloModel{}, config);
+  ASSERT_EQ(supervisor.enable(0.0), CommandStatus::kAccepted);
+  // Broyden from an ill-conditioned J: the identification motion first.
+  BroydenEstimator broyden(Eigen::Vector3d(-0.02, 1.0, -0.02).asDiagonal());
+  ModelledTissue modelled(Eigen::Vector3d(-0.25, 1.0, -0.25).asDiagonal());
+  supervisor.attach_estimator(&broyden);
+  int k = 0;
+  const auto run = [&](int ticks) {
+    for (int i = 0; i < ticks; ++i) supervisor.tick(++k * 1e-3);
+  };
+  run(20);
+  const auto lateral = [&](double x, double z) {
+    const Eigen::Vector3d I_offset(x, 0.0, z);
+    const Eigen::Vector3d O_target = supervisor.last_tick().O_T + supervisor.insertion_frame().vector_to_base(I_offset);
+    return O_target;
+  };
+  TipMoveRequest request;
+  request.O_T_target = lateral(0.002, -0.001);
+  request.law = TipLaw::kOpenLoop;
+  testing::AllocationCounter counter;
+  ASSERT_EQ(supervisor.start_tip_move(request), CommandStatus::kAccepted);
+  ASSERT_TRUE(supervisor.move_result().identified);
+  run(8000);  // identification, then the rigid-probe open loop
+  const std::size_t identified = counter.allocations();
+  EXPECT_GT(supervisor.move_result().estimator_updates, 5);
+  supervisor.attach_estimator(&modelled);  // (between ticks; allocation-free too)
+  request.O_T_target = lateral(-0.002, 0.0);
+  request.law = TipLaw::kClosedLoop;
+  request.target_frame = TargetFrame::kTissue;
+  ASSERT_EQ(supervisor.start_tip_move(request), CommandStatus::kAccepted);
+  run(4000);  // closed loop, tissue-attached target, feed-forward
+  EXPECT_TRUE(supervisor.tissue_motion().modelled);
+  request.target_frame = TargetFrame::kBase;
+  ASSERT_EQ(supervisor.start_tip_move(request), CommandStatus::kAccepted);
+  run(4000);  // closed loop, base-frame target, feed-forward
+  EXPECT_EQ(identified, 0u);
+  EXPECT_EQ(counter.allocations(), 0u);
   EXPECT_NE(supervisor.mode(), Mode::kFault);
 }
 
