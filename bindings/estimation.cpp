@@ -98,6 +98,35 @@ std::shared_ptr<JacobianEstimator> shared_clone(const JacobianEstimator& e) {
   return std::shared_ptr<JacobianEstimator>(e.clone());
 }
 
+/// TissueMotionConfig's fields, one table for the attributes, the keyword
+/// constructor and as_dict (the Python names are the C++ ones).
+struct TissueMotionField {
+  const char* name;
+  double TissueMotionConfig::*member;
+  const char* doc;
+};
+constexpr TissueMotionField kTissueMotionFields[] = {
+    {"sample_period_s", &TissueMotionConfig::sample_period_s, "period of update() (s)"},
+    {"measurement_noise_m", &TissueMotionConfig::measurement_noise_m, "std of each component of dT's noise (m)"},
+    {"J_prior_std_lateral", &TissueMotionConfig::J_prior_std_lateral, "prior and bound of J's std, columns x and z"},
+    {"J_prior_std_axial", &TissueMotionConfig::J_prior_std_axial, "prior and bound of J's std, column y"},
+    {"J_change_per_m", &TissueMotionConfig::J_change_per_m, "how much J may change per metre of W's motion (1/m)"},
+    {"J_memory_s", &TissueMotionConfig::J_memory_s, "time for J's uncertainty to relax to its prior (s; inf: never)"},
+    {"breathing_amplitude_prior_m", &TissueMotionConfig::breathing_amplitude_prior_m, "prior peak amplitude (m)"},
+    {"breathing_drift_m_per_sqrt_s", &TissueMotionConfig::breathing_drift_m_per_sqrt_s,
+     "random walk of the breathing phasor (m per sqrt(s))"},
+    {"drift_velocity_prior_m_s", &TissueMotionConfig::drift_velocity_prior_m_s, "prior std of the drift velocity (m/s)"},
+    {"drift_velocity_walk_m_s_per_sqrt_s", &TissueMotionConfig::drift_velocity_walk_m_s_per_sqrt_s,
+     "random walk of the drift velocity (m/s per sqrt(s))"},
+    {"initial_frequency_hz", &TissueMotionConfig::initial_frequency_hz, "breathing frequency before any evidence (Hz)"},
+    {"min_frequency_hz", &TissueMotionConfig::min_frequency_hz, "lowest frequency of the bank (Hz)"},
+    {"max_frequency_hz", &TissueMotionConfig::max_frequency_hz, "highest frequency of the bank (Hz)"},
+    {"frequency_step_hz", &TissueMotionConfig::frequency_step_hz, "spacing of the bank (Hz, at most 128 bins)"},
+    {"frequency_memory_s", &TissueMotionConfig::frequency_memory_s, "memory of the bank's fits (s)"},
+    {"max_tissue_speed_m_s", &TissueMotionConfig::max_tissue_speed_m_s,
+     "fastest tissue motion accepted; beyond it (plus J's prior error along dW) a sample is REJECTED (m/s)"},
+};
+
 }  // namespace
 
 void bind_estimation(py::module_& m) {
@@ -402,6 +431,95 @@ leak = 0 is BroydenEstimator exactly.)doc")
       .def_property_readonly("leak", &LeakyBroydenEstimator::leak)
       .def_property_readonly("J_prior",
                              [](const LeakyBroydenEstimator& e) { return Eigen::Matrix3d(e.J_prior()); });
+
+  {
+    auto config = py::class_<TissueMotionConfig>(m, "TissueMotionConfig", R"doc(
+Parameters of TissueMotionEstimator (docs/estimation.md gives each default's reason).
+
+TissueMotionConfig(**fields): every field is a keyword (the C++ name, unit
+suffix included); unknown names raise TypeError, bad values ConfigError naming
+the field (validated on construction and by validate()).)doc");
+    config.def(py::init([](const py::kwargs& kwargs) {
+                 TissueMotionConfig c;
+                 for (const auto& item : kwargs) {
+                   const std::string key = py::str(item.first);
+                   bool known = false;
+                   for (const TissueMotionField& f : kTissueMotionFields) {
+                     if (key == f.name) {
+                       c.*(f.member) = item.second.cast<double>();
+                       known = true;
+                     }
+                   }
+                   if (!known) throw py::type_error("TissueMotionConfig: unknown field '" + key + "'");
+                 }
+                 c.validate("TissueMotionConfig");
+                 return c;
+               }))
+        .def("validate", [](const TissueMotionConfig& c) { c.validate("TissueMotionConfig"); },
+             "Raise ConfigError naming the first invalid field.")
+        .def("as_dict",
+             [](const TissueMotionConfig& c) {
+               py::dict d;
+               for (const TissueMotionField& f : kTissueMotionFields) d[f.name] = c.*(f.member);
+               return d;
+             })
+        .def("__repr__", [](const TissueMotionConfig& c) {
+          std::ostringstream os;
+          os << "TissueMotionConfig(";
+          bool first = true;
+          for (const TissueMotionField& f : kTissueMotionFields) {
+            os << (first ? "" : ", ") << f.name << "=" << c.*(f.member);
+            first = false;
+          }
+          os << ")";
+          return os.str();
+        });
+    for (const TissueMotionField& f : kTissueMotionFields) config.def_readwrite(f.name, f.member, f.doc);
+  }
+
+  estimator_class<TissueMotionEstimator>(m, "TissueMotionEstimator", R"doc(
+J together with the tissue's own motion (breathing, creep): v_T = J v_W + d(t).
+
+Per sample and axis i: dT_i = J_i. dW + (c_i,k - c_i,k-1) + v_i dt + noise, the
+breathing [c_i, s_i] a phasor rotating at the estimated frequency, v_i a
+random-walk drift velocity; one shared 6x6 covariance for the three state
+columns [J_i0, J_i1, J_i2, c_i, s_i, v_i] (`state`, `covariance`). J learns only
+along the motion (|dW| < r_eps: the tissue states alone, J unchanged, SKIPPED);
+the frequency is the peak of a bank of least-squares fits over
+[min, max]_frequency_hz on dT - J dW. tissue_motion gives d, its velocity, the breathing, its
+amplitude and frequency. config: a TissueMotionConfig (default: the documented
+defaults).)doc")
+      .def(py::init([](const py::object& J0, const py::object& config, double r_eps, const py::object& limits) {
+             return TissueMotionEstimator(as_matrix3(J0, "J0"),
+                                          config.is_none() ? TissueMotionConfig{} : config.cast<TissueMotionConfig>(),
+                                          r_eps, limits_or_default(limits));
+           }),
+           py::arg("J0"), py::arg("config") = py::none(), py::arg("r_eps") = 1e-4, py::arg("limits") = py::none())
+      .def_property_readonly("config", &TissueMotionEstimator::config)
+      .def_property_readonly(
+          "state", [](const TissueMotionEstimator& e) { return TissueMotionEstimator::StateMatrix(e.state()); },
+          "(6, 3): column i = [J_i0, J_i1, J_i2, c_i, s_i, v_i] for axis i.")
+      .def_property_readonly(
+          "covariance", [](const TissueMotionEstimator& e) { return TissueMotionEstimator::Matrix6d(e.covariance()); },
+          "(6, 6): the covariance shared by the three state columns.")
+      .def_property_readonly("breathing_frequency_hz", &TissueMotionEstimator::breathing_frequency_hz,
+                             "The frequency the phasors rotate at (Hz).")
+      .def_property_readonly(
+          "bin_frequencies_hz",
+          [](const TissueMotionEstimator& e) {
+            Eigen::VectorXd f(e.frequency_bins());
+            for (int j = 0; j < e.frequency_bins(); ++j) f(j) = e.bin_frequency_hz(j);
+            return f;
+          },
+          "Centre frequencies of the bank (Hz).")
+      .def_property_readonly(
+          "bin_powers",
+          [](const TissueMotionEstimator& e) {
+            Eigen::VectorXd p(e.frequency_bins());
+            for (int j = 0; j < e.frequency_bins(); ++j) p(j) = e.bin_power(j);
+            return p;
+          },
+          "Power of each bin summed over the axes (m^2, exponentially weighted).");
 
   estimator_class<FulcrumEstimator>(m, "FulcrumEstimator", R"doc(
 Fulcrum (trocar) estimator: least-squares pivot of the last `window` probe axes

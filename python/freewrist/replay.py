@@ -59,7 +59,7 @@ POSITION_COLUMNS = ["W_x", "W_y", "W_z", "T_x", "T_y", "T_z"]
 JOINT_COLUMNS = ["q1", "q2", "q3", "q4", "q5", "q6"]
 TIME_COLUMN = "t"
 CANONICAL_COLUMNS = [TIME_COLUMN] + POSITION_COLUMNS + JOINT_COLUMNS + ["mode"]
-ESTIMATOR_NAMES = ["fixed", "alam", "broyden", "rls", "kalman", "leaky-broyden", "fulcrum"]
+ESTIMATOR_NAMES = ["fixed", "alam", "broyden", "rls", "kalman", "leaky-broyden", "fulcrum", "tissue-motion"]
 DEFAULT_ESTIMATORS = ["alam", "broyden"]
 # A tolerance on the sample period below which the log counts as regular.
 PERIOD_TOLERANCE = 0.05
@@ -491,7 +491,8 @@ def parse_J0(text) -> np.ndarray:
 def make_estimator(name: str, J0, **params):
     """A freshly configured estimator by its replay name (see ESTIMATOR_NAMES).
     params: r_eps, alpha, lam, alam_window, forgetting, process_noise,
-    measurement_noise, leak, fulcrum_window (None: the estimator's default)."""
+    measurement_noise, leak, fulcrum_window, and for tissue-motion any
+    TissueMotionConfig field by its name (None: the estimator's default)."""
 
     def pick(*keys):
         return {k: params[k] for k in keys if params.get(k) is not None}
@@ -515,6 +516,9 @@ def make_estimator(name: str, J0, **params):
     if name == "fulcrum":
         extra = {"window": params["fulcrum_window"]} if params.get("fulcrum_window") is not None else {}
         return core.FulcrumEstimator(J0, **common, **extra)
+    if name == "tissue-motion":
+        config = core.TissueMotionConfig(**pick(*core.TissueMotionConfig().as_dict()))
+        return core.TissueMotionEstimator(J0, config, **common)
     raise ValueError(f"unknown estimator {name!r}: expected one of {', '.join(ESTIMATOR_NAMES)}")
 
 

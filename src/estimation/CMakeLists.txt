@@ -9,4 +9,5 @@ target_sources(freewrist_core PRIVATE
   kalman_estimator.cpp
   leaky_broyden_estimator.cpp
   fulcrum_estimator.cpp
+  tissue_motion_estimator.cpp
   reconstruction.cpp)

@@ -21,7 +21,7 @@ TargetingWorkspace scenario_workspace(const LoadedScenario& scenario) {
 }
 
 std::vector<std::string> estimator_names() {
-  return {"fixed", "alam", "broyden", "rls", "kalman", "leaky-broyden", "fulcrum", "none"};
+  return {"fixed", "alam", "broyden", "rls", "kalman", "leaky-broyden", "fulcrum", "tissue-motion", "none"};
 }
 
 std::unique_ptr<JacobianEstimator> make_estimator(const std::string& name, const Eigen::Matrix3d& I_J0) {
@@ -33,6 +33,7 @@ std::unique_ptr<JacobianEstimator> make_estimator(const std::string& name, const
   if (name == "kalman") return std::make_unique<KalmanEstimator>(I_J0);
   if (name == "leaky-broyden") return std::make_unique<LeakyBroydenEstimator>(I_J0);
   if (name == "fulcrum") return std::make_unique<FulcrumEstimator>(I_J0);
+  if (name == "tissue-motion") return std::make_unique<TissueMotionEstimator>(I_J0);
   std::string list;
   for (const std::string& n : estimator_names()) list += (list.empty() ? "" : ", ") + n;
   throw ConfigError("estimator: unknown '" + name + "' (expected one of " + list + ")");

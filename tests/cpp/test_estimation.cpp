@@ -54,6 +54,7 @@ std::vector<std::pair<std::string, Factory>> all_estimators() {
       {"kalman", [](const Matrix3d& J0) { return std::make_unique<KalmanEstimator>(J0); }},
       {"leaky-broyden", [](const Matrix3d& J0) { return std::make_unique<LeakyBroydenEstimator>(J0); }},
       {"fulcrum", [](const Matrix3d& J0) { return std::make_unique<FulcrumEstimator>(J0); }},
+      {"tissue-motion", [](const Matrix3d& J0) { return std::make_unique<TissueMotionEstimator>(J0); }},
   };
 }
 

@@ -327,3 +327,172 @@ def statistics(error):
         "rms": float(np.sqrt(np.mean(norms**2))),
         "max": float(norms.max()),
     }
+
+
+class RefTissueMotion(RefEstimator):
+    """J with the tissue's own motion (docs/estimation.md §3), dense NumPy.
+
+    Per axis i the state is x_i = [J_i0, J_i1, J_i2, c_i, s_i, v_i]; the three
+    share one 6x6 covariance. Written from the equations: the time update as
+    F P F^T + Q with explicit 6x6 matrices, the Joseph form with np.eye(6);
+    the frequency bank as one weighted least-squares fit per bin on the
+    block sums (the full 6x6 normal equations of [cos, sin, dW / 1 mm, 1] and
+    the difference of the residual sums of squares with and without the
+    sinusoid, by np.linalg.solve), cos and sin from the block's time, the
+    peak refined by np.polyfit through 1 / power.
+    """
+
+    FIELDS = dict(sample_period_s=0.01, measurement_noise_m=5e-6, J_prior_std_lateral=0.3, J_prior_std_axial=0.05,
+                  J_change_per_m=10.0, J_memory_s=300.0, breathing_amplitude_prior_m=2e-3,
+                  breathing_drift_m_per_sqrt_s=1e-4, drift_velocity_prior_m_s=1e-3,
+                  drift_velocity_walk_m_s_per_sqrt_s=1e-5, initial_frequency_hz=0.25, min_frequency_hz=0.1,
+                  max_frequency_hz=0.6, frequency_step_hz=0.01, frequency_memory_s=10.0, max_tissue_speed_m_s=0.02)
+
+    def __init__(self, J0, r_eps=1e-4, **config_and_limits):
+        limits = {k: config_and_limits.pop(k) for k in ("max_condition", "max_norm", "max_step")
+                  if k in config_and_limits}
+        super().__init__(J0, r_eps, **limits)
+        unknown = set(config_and_limits) - set(self.FIELDS)
+        assert not unknown, unknown
+        self.cfg = dict(self.FIELDS, **config_and_limits)
+        c = self.cfg
+        self.dt = c["sample_period_s"]
+        self.r = c["measurement_noise_m"] ** 2
+        self.D = np.diag([c["J_prior_std_lateral"] ** 2, c["J_prior_std_axial"] ** 2, c["J_prior_std_lateral"] ** 2])
+        self.eps = 0.0 if np.isinf(c["J_memory_s"]) else self.dt / c["J_memory_s"]
+        self.Q_tissue = np.diag([c["breathing_drift_m_per_sqrt_s"] ** 2 * self.dt] * 2
+                                + [c["drift_velocity_walk_m_s_per_sqrt_s"] ** 2 * self.dt])
+        n = int(round((c["max_frequency_hz"] - c["min_frequency_hz"]) / c["frequency_step_hz"])) + 1
+        self.freqs = c["min_frequency_hz"] + c["frequency_step_hz"] * np.arange(n)
+        self.block = max(1, int(round(0.1 / self.dt)))
+        self.decay = np.exp(-self.block * self.dt / c["frequency_memory_s"])
+        self.reset()
+
+    def reset(self):
+        self.J = self.J0.copy()
+        self.X = np.vstack([self.J0.T, np.zeros((3, 3))])  # column i: axis i
+        a, v = self.cfg["breathing_amplitude_prior_m"], self.cfg["drift_velocity_prior_m_s"]
+        self.P = np.zeros((6, 6))
+        self.P[:3, :3] = self.D
+        self.P[3:, 3:] = np.diag([a * a, a * a, v * v])
+        self.f = self.cfg["initial_frequency_hz"]
+        self.blocks = []  # (z = [dW sum / 1 mm, 1], r sum, block index) of every block so far
+        self.power = np.zeros(len(self.freqs))
+        self.block_r = np.zeros(3)
+        self.block_dW = np.zeros(3)
+        self.fill = 0
+        self.c_ref = np.zeros(3)
+        self.drift = np.zeros(3)
+        self.prev = None
+        self.last_innovation = float("nan")
+
+    def begin_sequence(self):
+        self.prev = None
+        self.c_ref = self.X[3].copy()
+        self.drift = np.zeros(3)
+
+    def _close_block(self):
+        self.blocks.append((np.concatenate([self.block_dW / 1e-3, [1.0]]), self.block_r.copy()))
+        self.block_r, self.block_dW, self.fill = np.zeros(3), np.zeros(3), 0
+        m = len(self.blocks)
+        weights = self.decay ** np.arange(m - 1, -1, -1)
+        Z = np.array([b[0] for b in self.blocks])  # (m, 4)
+        R = np.array([b[1] for b in self.blocks])  # (m, 3)
+        t = np.arange(m) * self.block * self.dt
+        ridge_z = np.diag([2.5e-3] * 3 + [0.0])
+        for j, f in enumerate(self.freqs):
+            S = np.stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)], axis=1)
+            Phi = np.hstack([S, Z])  # (m, 6)
+            G = Phi.T @ (weights[:, None] * Phi)
+            C = Phi.T @ (weights[:, None] * R)
+            ridge = np.zeros((6, 6))
+            ridge[:2, :2] = 1e-3 * 0.5 * np.trace(G[:2, :2]) * np.eye(2)
+            ridge[2:, 2:] = ridge_z
+            # Weighted ridge regressions with and without the sinusoid: the
+            # power is the drop of the penalised residual sum of squares.
+            full = C.T @ np.linalg.solve(G + ridge, C)
+            reduced = C[2:].T @ np.linalg.solve(G[2:, 2:] + ridge_z, C[2:])
+            self.power[j] = max(float(np.trace(full - reduced)), 0.0)
+        power = self.power
+        j = int(np.argmax(power))
+        if m < 6 or not np.isfinite(power.sum()) or not power[j] > (1 + 1e-9) * power.mean():
+            return  # fewer blocks than the fit's unknowns, or a flat spectrum
+        if not power[j] > 30.0 * self.r:
+            return  # no more than noise explains (a bin's 6 coefficients, 5 times over)
+        offset = 0.0
+        if 0 < j < len(power) - 1 and power[j - 1] > 0 and power[j + 1] > 0:
+            a2, a1, _ = np.polyfit([-1.0, 0.0, 1.0], 1.0 / power[j - 1:j + 2], 2)
+            if a2 > 0:
+                offset = float(np.clip(-a1 / (2 * a2), -0.5, 0.5))
+        self.f = self.freqs[j] + offset * self.cfg["frequency_step_hz"]
+
+    def _feed(self, r, dW, usable):
+        if usable:
+            self.block_r = self.block_r + r
+            self.block_dW = self.block_dW + dW
+        self.fill += 1
+        if self.fill >= self.block:
+            self._close_block()
+
+    def tissue_motion(self):
+        c, s, v = self.X[3], self.X[4], self.X[5]
+        return {"I_displacement_m": c - self.c_ref + self.drift, "I_velocity_m_s": v - 2 * np.pi * self.f * s,
+                "I_breathing_m": c.copy(), "I_breathing_amplitude_m": np.hypot(c, s),
+                "breathing_frequency_hz": self.f}
+
+    def update(self, dW, dT):
+        dW = np.asarray(dW, dtype=float)
+        dT = np.asarray(dT, dtype=float)
+        theta = 2 * np.pi * self.f * self.dt
+        F = np.eye(6)
+        F[3:5, 3:5] = [[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]]
+        # Forgetting of J toward its bound: T P T^T + blockdiag(eps D, Q_tissue), T = diag(sqrt(1-eps) I3, I3).
+        T = np.diag([np.sqrt(1 - self.eps)] * 3 + [1.0] * 3)
+        Q = np.zeros((6, 6))
+        Q[:3, :3] = self.eps * self.D
+        Q[3:, 3:] = self.Q_tissue
+        X = F @ self.X
+        P = T @ F @ self.P @ F.T @ T + Q
+        status = self.screen(dW, dT)
+
+        def time_update_only(status):  # the sample takes no part; the breathing goes on
+            self.X, self.P = X, P
+            self._feed(None, None, False)
+            self.drift = self.drift + self.dt * self.X[5]
+            return status
+
+        if status == REJECTED:
+            return time_update_only(REJECTED)
+        tissue_free = dT - self.J @ dW
+        excited = status is None
+        P_prior = P.copy()
+        if excited:
+            P_prior[:3, :3] += self.cfg["J_change_per_m"] ** 2 * np.outer(dW, dW)
+        h_full = np.concatenate([dW, [1 - np.cos(theta), -np.sin(theta), self.dt]])
+        innovation = dT - X.T @ h_full
+        # The plausibility gate: tissue speed, J's prior (3 sigma) along dW, 6 noise sigmas.
+        gate = self.cfg["max_tissue_speed_m_s"] * self.dt + 6 * np.sqrt(self.r)
+        if excited:
+            gate += 3 * np.sqrt(dW @ self.D @ dW)
+        if not np.linalg.norm(innovation) <= gate:
+            return time_update_only(REJECTED)
+        h = h_full if excited else np.concatenate([np.zeros(3), h_full[3:]])
+        S = h @ P_prior @ h + self.r
+        K = P_prior @ h / S
+        if not excited:
+            K[:3] = 0.0
+        A = np.eye(6) - np.outer(K, h)
+        P_new = A @ P_prior @ A.T + self.r * np.outer(K, K)
+        P_new = 0.5 * (P_new + P_new.T)
+        X_new = X + np.outer(K, innovation)
+        self.last_innovation = float(np.linalg.norm(innovation))
+        if excited:
+            status = self.commit(X_new[:3].T.copy())
+            if status == REVERTED:
+                return time_update_only(REVERTED)
+        else:
+            status = SKIPPED
+        self.X, self.P = X_new, P_new
+        self._feed(tissue_free, dW, True)
+        self.drift = self.drift + self.dt * self.X[5]
+        return status

@@ -21,6 +21,7 @@ ESTIMATORS = {
     "kalman": lambda J0: fw.KalmanEstimator(J0),
     "leaky-broyden": lambda J0: fw.LeakyBroydenEstimator(J0, leak=0.0),
     "fulcrum": lambda J0: fw.FulcrumEstimator(J0),
+    "tissue-motion": lambda J0: fw.TissueMotionEstimator(J0),
 }
 
 BAD_STEPS = [
@@ -151,6 +152,14 @@ def test_bad_J0_is_a_clear_error_at_construction(name, J0):
         (lambda: fw.FulcrumEstimator(J_INIT, window=1), "FulcrumEstimator.window"),
         (lambda: fw.FulcrumEstimator(J_INIT, min_spread=0.0), "FulcrumEstimator.min_spread_rad"),
         (lambda: fw.FulcrumEstimator(J_INIT, probe_length=-0.25), "FulcrumEstimator.probe_length_m"),
+        (lambda: fw.TissueMotionEstimator(J_INIT, r_eps=0.0), "TissueMotionEstimator.r_eps"),
+        (lambda: fw.TissueMotionConfig(measurement_noise_m=0.0), "TissueMotionConfig.measurement_noise_m"),
+        (lambda: fw.TissueMotionConfig(J_memory_s=float("nan")), "TissueMotionConfig.J_memory_s"),
+        (lambda: fw.TissueMotionConfig(initial_frequency_hz=0.05), "TissueMotionConfig.initial_frequency_hz"),
+        (lambda: fw.TissueMotionConfig(frequency_step_hz=1e-4), "TissueMotionConfig.frequency_step_hz"),
+        (lambda: fw.TissueMotionConfig(max_frequency_hz=0.09), "TissueMotionConfig.max_frequency_hz"),
+        (lambda: fw.TissueMotionConfig(max_tissue_speed_m_s=-1.0), "TissueMotionConfig.max_tissue_speed_m_s"),
+        (lambda: fw.TissueMotionConfig(frequency_memory_s=float("inf")), "TissueMotionConfig.frequency_memory_s"),
         (lambda: fw.EstimatorLimits(max_condition=1.0), "EstimatorLimits.max_condition"),
         (lambda: fw.EstimatorLimits(max_step=0.0), "EstimatorLimits.max_step_m"),
         (lambda: fw.EstimatorLimits(max_norm=float("nan")), "EstimatorLimits.max_norm"),
@@ -209,7 +218,7 @@ def test_health_record():
     np.testing.assert_array_equal(broyden.J, J_INIT)
 
 
-@pytest.mark.parametrize("name", sorted(ESTIMATORS))
+@pytest.mark.parametrize("name", sorted(set(ESTIMATORS) - {"tissue-motion"}))
 def test_estimators_without_a_tissue_model_say_so(name):
     # They read all of dT as J dW: no tissue motion, whatever they were fed.
     e = ESTIMATORS[name](J_INIT)
@@ -221,3 +230,25 @@ def test_estimators_without_a_tissue_model_say_so(name):
     assert np.isnan(motion.breathing_frequency_hz)
     for field in ("I_displacement_m", "I_velocity_m_s", "I_breathing_m", "I_breathing_amplitude_m"):
         assert np.array_equal(getattr(motion, field), np.zeros(3)), field
+
+
+def test_tissue_motion_config_has_the_cpp_names_and_refuses_unknown_ones():
+    import re
+    from pathlib import Path
+
+    header = (Path(__file__).resolve().parents[2] / "include/freewrist/estimation/tissue_motion_estimator.hpp").read_text()
+    struct = header[header.index("struct TissueMotionConfig {"):header.index("void validate(")]
+    cpp_fields = re.findall(r"^\s*double (\w+) = ", struct, flags=re.M)
+    config = fw.TissueMotionConfig()
+    assert list(config.as_dict()) == cpp_fields
+    assert len(cpp_fields) == 16
+    with pytest.raises(TypeError, match="unknown field 'measurement_noise'"):
+        fw.TissueMotionConfig(measurement_noise=5e-6)
+    # A field set after construction is validated when an estimator takes the config.
+    config.frequency_memory_s = -1.0
+    with pytest.raises(fw.ConfigError, match="TissueMotionEstimator.config.frequency_memory_s"):
+        fw.TissueMotionEstimator(J_INIT, config)
+    with pytest.raises(fw.ConfigError, match="TissueMotionConfig.frequency_memory_s"):
+        config.validate()
+    e = fw.TissueMotionEstimator(J_INIT, fw.TissueMotionConfig(J_change_per_m=3.0))
+    assert e.config.J_change_per_m == 3.0 and e.name == "tissue-motion"

@@ -256,6 +256,87 @@ def test_fulcrum_matches_reference_deltas():
     assert counts[ref.UPDATED] > 700
 
 
+def breathing_steps(seed, n=N_STEPS, hz=0.27, amplitude=(3e-4, 1e-4, 6e-4), drift=(2e-5, 0.0, -1e-5)):
+    """random_steps with the tissue's own motion added to dT: a sinusoid per axis and a creep."""
+    dW, dT, kinds = random_steps(seed, J_COUPLED, n=n)
+    t = np.arange(n + 1) * 0.01
+    d = np.outer(np.sin(2 * np.pi * hz * t + 0.4), amplitude) + np.outer(t, drift)
+    return dW, dT + np.diff(d, axis=0), kinds
+
+
+def tissue_motion_check(k, c, r):
+    np.testing.assert_allclose(c.state, r.X, rtol=0, atol=1e-9 * np.abs(r.X).max(), err_msg=f"step {k}")
+    np.testing.assert_allclose(c.covariance, r.P, rtol=1e-9, atol=1e-12 * np.abs(r.P).max(), err_msg=f"step {k}")
+    assert c.breathing_frequency_hz == pytest.approx(r.f, abs=1e-9), f"step {k}"
+    # Absolute tolerance: a billionth of the detection level (30 r) or of the peak, whichever is larger.
+    np.testing.assert_allclose(c.bin_powers, r.power, rtol=1e-7, atol=1e-9 * max(r.power.max(), 30 * r.r),
+                               err_msg=f"step {k}")
+    motion, expected = c.tissue_motion, r.tissue_motion()
+    assert motion.modelled
+    for field in ("I_displacement_m", "I_velocity_m_s", "I_breathing_m", "I_breathing_amplitude_m"):
+        np.testing.assert_allclose(getattr(motion, field), expected[field], rtol=1e-9, atol=1e-12,
+                                   err_msg=f"step {k}: {field}")
+
+
+@pytest.mark.parametrize("config", [{}, {"initial_frequency_hz": 0.6, "J_memory_s": float("inf")},
+                                    {"J_change_per_m": 0.0, "frequency_step_hz": 0.02, "frequency_memory_s": 4.0,
+                                     "measurement_noise_m": 2e-5, "max_tissue_speed_m_s": 0.05}])
+def test_tissue_motion_matches_reference(config):
+    dW, dT, kinds = breathing_steps(14)
+    limits = fw.EstimatorLimits(max_condition=50.0)
+    cpp = fw.TissueMotionEstimator(J_INIT, fw.TissueMotionConfig(**config), limits=limits)
+    reference = ref.RefTissueMotion(J_INIT, max_condition=50.0, **config)
+    counts = run_pair(cpp, reference, dW, dT, craft=crafted_revert_and_glitch(89, 97),
+                      check_extra=tissue_motion_check)
+    assert counts[ref.UPDATED] > 700 and counts[ref.SKIPPED] > 0 and counts[ref.REJECTED] > 0
+    if config.get("J_change_per_m", 10.0) > 0:  # else J's gain along the step is too small to reach J_xx = 0
+        assert counts[ref.REVERTED] >= 3
+    # The glitches that pass the screening (5 mm in 10 ms) were refused by the plausibility gate.
+    assert counts[ref.REJECTED] >= sum(1 for k in kinds if k in ("nan_dW", "nan_dT", "inf_dW", "inf_dT", "huge_dW",
+                                                                 "huge_dT")) + 5
+
+
+def crafted_revert_and_glitch(every_revert, every_glitch):
+    """At every `every_revert`-th step, a 3 mm step along x and a dT that takes J_xx to about zero: the
+    candidate's condition number exceeds limits.max_condition (the plausibility gate lets it through), the
+    update is REVERTED. At every `every_glitch`-th step, 5 mm more at the tip: no tissue moves so fast, the
+    gate REJECTS it."""
+
+    def craft(k, reference, dW_k, dT_k):
+        if not (np.all(np.isfinite(dW_k)) and np.all(np.isfinite(dT_k)) and np.abs(dT_k).max() < 1.0):
+            return dT_k
+        if k % every_revert == every_revert - 1:
+            dW_k[:] = [3e-3, 0.0, 0.0]
+            return reference.J @ dW_k - np.array([reference.J[0, 0] * 3e-3, 0.0, 0.0])
+        if k % every_glitch == every_glitch - 1:
+            return dT_k + np.array([0.0, 5e-3, 0.0])
+        return dT_k
+
+    return craft
+
+
+def test_tissue_motion_absolute_samples_and_sequences_match_reference():
+    dW, dT, _ = breathing_steps(15, n=600)
+    W = np.vstack([np.zeros(3), np.cumsum(np.nan_to_num(dW, nan=0.0, posinf=0.0, neginf=0.0), axis=0)])
+    W = np.where(np.abs(W) > 1.0, 0.0, W)
+    T = W @ J_COUPLED.T + [0.0, 0.25, 0.0]
+    T[1:] += np.cumsum(np.diff(np.outer(np.sin(2 * np.pi * 0.3 * np.arange(601) * 0.01), [4e-4, 0, 7e-4]), axis=0),
+                       axis=0)
+    W[77, 1] = np.nan  # a lost sample
+    cpp = fw.TissueMotionEstimator(J_INIT)
+    reference = ref.RefTissueMotion(J_INIT)
+    for k in range(len(W)):
+        if k in (200, 400):  # a new sequence: the displacement restarts, the rest is kept
+            cpp.begin_sequence()
+            reference.begin_sequence()
+            np.testing.assert_array_equal(cpp.tissue_motion.I_displacement_m, np.zeros(3))
+        status = cpp.update_absolute(W[k], T[k])
+        assert int(status) == reference.update_absolute(W[k], T[k]), f"sample {k}"
+        tissue_motion_check(k, cpp, reference)
+        np.testing.assert_allclose(cpp.J, reference.J, rtol=0, atol=TOL)
+    assert cpp.health.primed == 3 and cpp.health.rejected == 1
+
+
 # ------------------------------------------------------------------ the paper's algorithms, as printed
 
 

@@ -11,3 +11,4 @@
 #include "freewrist/estimation/leaky_broyden_estimator.hpp"
 #include "freewrist/estimation/reconstruction.hpp"
 #include "freewrist/estimation/rls_estimator.hpp"
+#include "freewrist/estimation/tissue_motion_estimator.hpp"

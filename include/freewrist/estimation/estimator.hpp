@@ -22,6 +22,7 @@
 //   kalman_estimator      Kalman filter on vec(J), random walk, covariance exposed
 //   leaky_broyden_estimator  Broyden with leakage toward a prior J
 //   fulcrum_estimator     least-squares pivot (trocar) point, lever-arm J
+//   tissue_motion_estimator  J together with the tissue's own motion (breathing, creep)
 // See docs/estimation.md for the equations.
 #pragma once
 
@@ -165,8 +166,12 @@ class JacobianEstimator {
   virtual EstimatorStatus update_absolute(const Eigen::Vector3d& I_W, const Eigen::Vector3d& I_T) noexcept;
 
   /// Forget the stored absolute sample: the next update_absolute() primes.
-  /// J and the learned state are kept.
-  void begin_sequence() noexcept { has_sample_ = false; }
+  /// J and the learned state are kept (an estimator that reports quantities
+  /// "since the start of the sequence" restarts them: begin_sequence_state()).
+  void begin_sequence() noexcept {
+    has_sample_ = false;
+    begin_sequence_state();
+  }
 
   /// Back to the construction state: J = J0, counters, windows and
   /// covariances cleared, no stored sample.
@@ -219,6 +224,8 @@ class JacobianEstimator {
   inline EstimatorStatus finish(EstimatorStatus status) noexcept;
   /// Clears the estimator-specific state (windows, covariances) on reset().
   virtual void reset_state() noexcept {}
+  /// What begin_sequence() does to the estimator-specific state (nothing by default).
+  virtual void begin_sequence_state() noexcept {}
   /// Extra validation of J0 for structured estimators (ALAM); throws ConfigError.
   virtual void validate_J0(const Eigen::Matrix3d& /*J0*/) const {}
 

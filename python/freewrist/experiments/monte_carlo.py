@@ -59,7 +59,7 @@ BASE_SCENARIO = "vagina"
 # vagina: the scenario randomised per patient (the sweep's population "scenario" on scenario vagina).
 POPULATIONS = ("vagina", "random")
 HALF_SIDE_M = 0.003
-ESTIMATORS = ["broyden", "alam", "kalman", "leaky-broyden", "fixed-nominal", "fixed-rcm"]
+ESTIMATORS = ["broyden", "alam", "kalman", "leaky-broyden", "tissue-motion", "fixed-nominal", "fixed-rcm"]
 if DEFAULT_ESTIMATOR not in ESTIMATORS:
     ESTIMATORS.append(DEFAULT_ESTIMATOR)
 LAWS = ("OPEN_LOOP", "CLOSED_LOOP")

@@ -1,6 +1,7 @@
 // Every estimator's update allocates nothing: counted over 20,000 calls of
 // every kind (good steps, skips, NaN, Inf, 1e300, crafted reverts, absolute
-// samples), plus the queries a controller makes (J, safe_inverse, health) and
+// samples), plus the queries a controller makes (J, safe_inverse, health,
+// tissue_motion) and
 // the batch reconstruction into a preallocated result.
 #include <gtest/gtest.h>
 
@@ -62,6 +63,7 @@ std::vector<std::unique_ptr<JacobianEstimator>> every_estimator() {
   all.push_back(std::make_unique<KalmanEstimator>(J0));
   all.push_back(std::make_unique<LeakyBroydenEstimator>(J0, 1.0, 1e-3));
   all.push_back(std::make_unique<FulcrumEstimator>(J0, 50));
+  all.push_back(std::make_unique<TissueMotionEstimator>(J0));
   return all;
 }
 
@@ -70,6 +72,7 @@ TEST(EstimationNoAllocation, EveryUpdateOfEveryEstimatorAllocatesNothing) {
   auto estimators = every_estimator();
   for (auto& estimator : estimators) {
     EstimatorHealth health;
+    TissueMotionEstimate motion;
     Matrix3d inverse = Matrix3d::Zero();
     std::size_t allocations = 0;
     {
@@ -78,12 +81,14 @@ TEST(EstimationNoAllocation, EveryUpdateOfEveryEstimatorAllocatesNothing) {
         estimator->update(s.dW, s.dT);
         inverse += estimator->safe_inverse();
         health = estimator->health();
+        motion = estimator->tissue_motion();
       }
       allocations = counter.allocations();
     }
     EXPECT_EQ(allocations, 0u) << estimator->name();
     EXPECT_TRUE(estimator->J().allFinite()) << estimator->name();
     EXPECT_TRUE(inverse.allFinite()) << estimator->name();
+    EXPECT_TRUE(motion.I_displacement_m.allFinite()) << estimator->name();
     // The mix really exercised the paths (so the count covers them).
     EXPECT_GT(health.skipped, 0u) << estimator->name();
     EXPECT_GT(health.rejected, 0u) << estimator->name();
@@ -119,7 +124,7 @@ TEST(EstimationNoAllocation, AbsoluteSamplesAllocateNothing) {
     EXPECT_EQ(allocations, 0u) << estimator->name();
     EXPECT_GT(estimator->health().rejected, 0u) << estimator->name();
   }
-  auto* fulcrum = dynamic_cast<FulcrumEstimator*>(estimators.back().get());
+  auto* fulcrum = dynamic_cast<FulcrumEstimator*>(estimators[7].get());
   ASSERT_NE(fulcrum, nullptr);
   EXPECT_TRUE(fulcrum->has_pivot());
   EXPECT_LT((fulcrum->pivot() - pivot).norm(), 1e-9);

@@ -10,6 +10,7 @@
 #include "alloc/alloc_counter.hpp"
 #include "freewrist/control/supervisor.hpp"
 #include "freewrist/estimation/broyden_estimator.hpp"
+#include "freewrist/estimation/tissue_motion_estimator.hpp"
 #include "freewrist/sim/sim_backend.hpp"
 #include "freewrist/sim/tissue.hpp"
 
@@ -67,9 +68,9 @@ TEST(NoAllocation, FaultPathAllocatesNothing) {
   EXPECT_EQ(supervisor.mode(), Mode::kFault);
 }
 
-TEST(NoAllocation, TicksWithTheEstimatorAndTipMovesAllocateNothing) {
-  // The full loop of the product: tissue (a trocar), estimator every 10 ticks,
-  // open-loop and closed-loop tip moves.
+/// The full loop of the product: tissue (a trocar), an estimator every 10
+/// ticks, open-loop and closed-loop tip moves.
+void expect_ticks_with_estimator_and_tip_moves_allocate_nothing(JacobianEstimator& estimator) {
   const Eigen::Vector3d W0 = Kinematics(ApolloModel{}).wrist_position(NominalPose::active_joints_rad());
   TissueEnvironmentConfig tissue_config;
   auto tissue = std::make_shared<TissueEnvironment>(tissue_config);
@@ -79,8 +80,7 @@ TEST(NoAllocation, TicksWithTheEstimatorAndTipMovesAllocateNothing) {
   SimBackend backend{SimBackendConfig{}, tissue};
   Supervisor supervisor(backend, ApolloModel{}, ControllerConfig{});
   ASSERT_EQ(supervisor.enable(0.0), CommandStatus::kAccepted);
-  BroydenEstimator broyden(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal());
-  supervisor.attach_estimator(&broyden);
+  supervisor.attach_estimator(&estimator);
   int k = 0;
   const auto run = [&](int ticks) {
     for (int i = 0; i < ticks; ++i) supervisor.tick(++k * 1e-3);
@@ -97,10 +97,21 @@ TEST(NoAllocation, TicksWithTheEstimatorAndTipMovesAllocateNothing) {
   ASSERT_EQ(supervisor.start_tip_move(request), CommandStatus::kAccepted);
   testing::AllocationCounter counter2;
   run(6000);  // closed loop
-  EXPECT_EQ(open_loop, 0u);
-  EXPECT_EQ(counter2.allocations(), 0u);
-  EXPECT_GT(broyden.health().updates_applied, 10u);
-  EXPECT_NE(supervisor.mode(), Mode::kFault);
+  EXPECT_EQ(open_loop, 0u) << estimator.name();
+  EXPECT_EQ(counter2.allocations(), 0u) << estimator.name();
+  EXPECT_GT(estimator.health().updates_applied, 10u) << estimator.name();
+  EXPECT_GT(estimator.health().skipped, 10u) << estimator.name();  // the still phases ran too
+  EXPECT_NE(supervisor.mode(), Mode::kFault) << estimator.name();
+}
+
+TEST(NoAllocation, TicksWithTheEstimatorAndTipMovesAllocateNothing) {
+  BroydenEstimator broyden(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal());
+  expect_ticks_with_estimator_and_tip_moves_allocate_nothing(broyden);
+}
+
+TEST(NoAllocation, TicksWithTheTissueMotionEstimatorAllocateNothing) {
+  TissueMotionEstimator tissue_motion(Eigen::Vector3d(-0.3, 1.0, -0.3).asDiagonal());
+  expect_ticks_with_estimator_and_tip_moves_allocate_nothing(tissue_motion);
 }
 
 // An estimator that models the tissue's motion (a constant drift and a

@@ -132,6 +132,7 @@ TEST(EigenNoMalloc, EveryEstimatorUpdate) {
   all.push_back(std::make_unique<KalmanEstimator>(J0));
   all.push_back(std::make_unique<LeakyBroydenEstimator>(J0, 1.0, 1e-3));
   all.push_back(std::make_unique<FulcrumEstimator>(J0, 50));
+  all.push_back(std::make_unique<TissueMotionEstimator>(J0));
   const double nan = std::numeric_limits<double>::quiet_NaN();
   std::mt19937 rng(3);
   std::normal_distribution<double> step(0.0, 1e-3);
