@@ -101,6 +101,11 @@ void BM_Update_LeakyBroyden(benchmark::State& state) {
   LeakyBroydenEstimator e(J_init());
   run_updates(state, e);
 }
+void BM_Update_TissueMotion(benchmark::State& state) {
+  // Every 10th call closes a block of the frequency bank (51 fits): the mean.
+  TissueMotionEstimator e(J_init());
+  run_updates(state, e);
+}
 void BM_UpdateAbsolute_Fulcrum(benchmark::State& state) {
   FulcrumEstimator e(J_init(), static_cast<int>(state.range(0)));
   const Samples& s = samples();
@@ -124,6 +129,7 @@ BENCHMARK(BM_Update_BroydenViaInterface);
 BENCHMARK(BM_Update_Rls);
 BENCHMARK(BM_Update_Kalman);
 BENCHMARK(BM_Update_LeakyBroyden);
+BENCHMARK(BM_Update_TissueMotion);
 BENCHMARK(BM_UpdateAbsolute_Fulcrum)->Arg(50);
 BENCHMARK(BM_SafeInverse);
 

@@ -1,7 +1,9 @@
 // The figures of issue 6's table that the other benchmarks do not give:
 //   - the distribution of one control tick timed tick by tick in C++
 //     (median, p99, p99.9 as counters, in ns): the controller alone on a
-//     ScriptedBackend, and the full simulated tick (physics + tissue + Broyden);
+//     ScriptedBackend, the same with each estimator attached and the arm
+//     moving (ControllerEstimator/<name>), and the full simulated tick
+//     (physics + tissue + Broyden);
 //   - KDL's own solvers on the chains Kinematics is built from (the implementation
 //     before the fixed-size recursions, for the before/after ratio);
 //   - the plant's combined dynamics() against the four separate calls, and
@@ -12,8 +14,11 @@
 // Run: build/cmake/bench/bench_rt  (bench/report.py runs it with the others).
 #include <benchmark/benchmark.h>
 
+#include <chrono>
+#include <cmath>
 #include <memory>
 #include <random>
+#include <string>
 
 #include <kdl/chaindynparam.hpp>
 #include <kdl/chainfksolverpos_recursive.hpp>
@@ -21,6 +26,7 @@
 
 #include "freewrist/estimation/estimation.hpp"
 #include "freewrist/hal/scripted_backend.hpp"
+#include "freewrist/sim/session_setup.hpp"
 #include "freewrist/sim/sim_session.hpp"
 #include "freewrist/rt/latency_histogram.hpp"
 #include "freewrist/rt/tick_timing.hpp"
@@ -70,6 +76,39 @@ void BM_TickDistribution_SimulatedTissueEstimator(benchmark::State& state) {
   report_distribution(state, durations);
 }
 BENCHMARK(BM_TickDistribution_SimulatedTissueEstimator)->Iterations(1)->Unit(benchmark::kMillisecond);
+
+void BM_TickDistribution_ControllerEstimator(benchmark::State& state, const std::string& name) {
+  // The controller with an estimator attached (updated every 10th tick): the
+  // arm moved by hand in FREE (scripted joint circles, 8 mm at W at 0.3 Hz),
+  // so that every update has a sample to use. The median is a tick without
+  // an update; p99 shows the ticks that run one (and the tissue-motion bank,
+  // every 100th tick, lies above p99).
+  ScriptedBackend backend;
+  Supervisor supervisor(backend, ApolloModel{}, ControllerConfig{});
+  std::unique_ptr<JacobianEstimator> estimator =
+      name == "none" ? nullptr : make_estimator(name, Eigen::Vector3d(-0.15, 1.0, -0.15).asDiagonal());
+  if (estimator) supervisor.attach_estimator(estimator.get());
+  supervisor.enable(0.0);
+  supervisor.request_mode(Mode::kFree);
+  const Eigen::Vector3d q0 = backend.scripted_state.q_active;
+  Eigen::VectorXd durations(kTimedTicks);
+  using Clock = std::chrono::steady_clock;
+  for (auto _ : state) {
+    for (Eigen::Index k = -2000; k < kTimedTicks; ++k) {  // 2 s of warm-up
+      const double t = 1e-3 * static_cast<double>(k + 2001);
+      const double phase = 2.0 * 3.141592653589793 * 0.3 * t;
+      backend.scripted_state.q_active = q0 + 0.02 * Eigen::Vector3d(std::sin(phase), std::cos(phase), 0.3 * std::sin(2 * phase));
+      const Clock::time_point start = Clock::now();
+      supervisor.tick(t);
+      const Clock::time_point stop = Clock::now();
+      if (k >= 0) durations(k) = static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(stop - start).count());
+    }
+  }
+  report_distribution(state, durations);
+  state.counters["mean_ns"] = durations.mean();
+  state.counters["estimator_updates"] = estimator ? static_cast<double>(estimator->health().updates_applied) : 0.0;
+  state.counters["fault"] = supervisor.mode() == Mode::kFault ? 1.0 : 0.0;
+}
 
 // ---------------------------------------------------------------- KDL's solvers (the reference)
 
@@ -256,4 +295,16 @@ BENCHMARK(BM_ReconstructBroyden_ReusedResult)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  for (const char* name : {"none", "broyden", "alam", "kalman", "tissue-motion"}) {
+    benchmark::RegisterBenchmark((std::string("BM_TickDistribution_ControllerEstimator/") + name).c_str(),
+                                 BM_TickDistribution_ControllerEstimator, std::string(name))
+        ->Iterations(1)
+        ->Unit(benchmark::kMillisecond);
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

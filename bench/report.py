@@ -206,6 +206,17 @@ def build_table(c: dict, py: dict, sw: dict | None = None) -> Table:
               "the same tick in pure NumPy", "<= 5 us", med <= 5000)
         t.add("controller alone: p99", p99, "ns", None, "", "<= 20 us", p99 <= 20000)
         t.add("controller alone: p99.9", ctrl["p999_ns"], "ns", None, f"max {ctrl['max_ns'] / 1e3:.1f} us")
+    base = rt.get("BM_TickDistribution_ControllerEstimator/none/iterations:1")
+    for name in ("broyden", "alam", "kalman", "tissue-motion"):
+        rec = rt.get(f"BM_TickDistribution_ControllerEstimator/{name}/iterations:1")
+        if not rec:
+            continue
+        med = rec["median_ns"]
+        target = "<= 1 us" if name == "tissue-motion" else None
+        t.add(f"controller with {name} (FREE, arm moving; an update every 10th tick): median", med, "ns",
+              base["median_ns"] if base else None, "no estimator", target, (med <= 1000) if target else None)
+        t.add(f"  with {name}: p99 / mean", rec["p99_ns"], "ns", None,
+              f"mean {rec['mean_ns']:.0f} ns, max {rec['max_ns'] / 1e3:.1f} us")
     sim = rt.get("BM_TickDistribution_SimulatedTissueEstimator/iterations:1")
     if sim:
         t.add("with the simulated plant (physics, two rings, Broyden): median", sim["median_ns"], "ns")
@@ -256,7 +267,8 @@ def build_table(c: dict, py: dict, sw: dict | None = None) -> Table:
     t.section("estimators of J: one update (C++)")
     for key, label in [("Fixed", "fixed"), ("Alam", "ALAM"), ("AlamWindow20", "ALAM, 20-sample window"),
                        ("Broyden", "Broyden"), ("BroydenViaInterface", "Broyden through the interface"),
-                       ("Rls", "RLS"), ("Kalman", "Kalman"), ("LeakyBroyden", "leaky Broyden")]:
+                       ("Rls", "RLS"), ("Kalman", "Kalman"), ("LeakyBroyden", "leaky Broyden"),
+                       ("TissueMotion", "tissue motion (mean; the bank every 10th update)")]:
         rec = est.get(f"BM_Update_{key}")
         if rec:
             v = ns(rec)
