@@ -181,7 +181,7 @@ void add_options(CLI::App& app, Options& o) {
                  "that file)")
       ->type_name("FILE")->group(controller);
   app.add_option("--estimator", o.estimator,
-                 "broyden (default), alam, fixed, rls, kalman, leaky-broyden, fulcrum or none")
+                 "broyden (default), alam, fixed, rls, kalman, leaky-broyden, fulcrum, tissue-motion or none")
       ->type_name("NAME")->check(CLI::IsMember(estimator_names()))->group(controller);
   app.add_option("--J0", o.J0, "initial J, insertion frame: 3 (diagonal) or 9 (row-major) numbers (default -0.15,1,-0.15)")
       ->type_name("a,b,c|9 values")->delimiter(',')->expected(3, 9)->check(kFinite)->group(controller);
