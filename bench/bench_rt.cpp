@@ -16,6 +16,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <memory>
 #include <random>
 #include <string>
@@ -79,7 +80,7 @@ BENCHMARK(BM_TickDistribution_SimulatedTissueEstimator)->Iterations(1)->Unit(ben
 
 void BM_TickDistribution_ControllerEstimator(benchmark::State& state, const std::string& name) {
   // The controller with an estimator attached (updated every 10th tick): the
-  // arm moved by hand in FREE (scripted joint circles, 8 mm at W at 0.3 Hz),
+  // arm moved by hand in FREE (scripted joint circles of 0.05 rad at 0.3 Hz),
   // so that every update has a sample to use. The median is a tick without
   // an update; p99 shows the ticks that run one (and the tissue-motion bank,
   // every 100th tick, lies above p99).
@@ -91,20 +92,32 @@ void BM_TickDistribution_ControllerEstimator(benchmark::State& state, const std:
   supervisor.enable(0.0);
   supervisor.request_mode(Mode::kFree);
   const Eigen::Vector3d q0 = backend.scripted_state.q_active;
-  Eigen::VectorXd durations(kTimedTicks);
+  Eigen::VectorXd durations(kTimedTicks), update_durations(kTimedTicks);
+  Eigen::Index updates = 0;
+  const auto calls = [&] {
+    if (!estimator) return std::uint64_t{0};
+    const EstimatorHealth h = estimator->health();
+    return h.updates_applied + h.skipped + h.rejected + h.reverted + h.primed;
+  };
   using Clock = std::chrono::steady_clock;
   for (auto _ : state) {
     for (Eigen::Index k = -2000; k < kTimedTicks; ++k) {  // 2 s of warm-up
       const double t = 1e-3 * static_cast<double>(k + 2001);
       const double phase = 2.0 * 3.141592653589793 * 0.3 * t;
-      backend.scripted_state.q_active = q0 + 0.02 * Eigen::Vector3d(std::sin(phase), std::cos(phase), 0.3 * std::sin(2 * phase));
+      backend.scripted_state.q_active =
+          q0 + 0.05 * Eigen::Vector3d(std::sin(phase), 1.0 - std::cos(phase), 0.3 * std::sin(2 * phase));
+      const std::uint64_t calls_before = calls();
       const Clock::time_point start = Clock::now();
       supervisor.tick(t);
       const Clock::time_point stop = Clock::now();
-      if (k >= 0) durations(k) = static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(stop - start).count());
+      if (k < 0) continue;
+      durations(k) = static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(stop - start).count());
+      if (calls() != calls_before) update_durations(updates++) = durations(k);
     }
   }
   report_distribution(state, durations);
+  // The ticks that ran an update alone (one in ten).
+  if (updates > 0) state.counters["update_tick_median_ns"] = summarize_durations(update_durations.head(updates)).p50_ns;
   state.counters["mean_ns"] = durations.mean();
   state.counters["estimator_updates"] = estimator ? static_cast<double>(estimator->health().updates_applied) : 0.0;
   state.counters["fault"] = supervisor.mode() == Mode::kFault ? 1.0 : 0.0;

@@ -215,8 +215,8 @@ def build_table(c: dict, py: dict, sw: dict | None = None) -> Table:
         target = "<= 1 us" if name == "tissue-motion" else None
         t.add(f"controller with {name} (FREE, arm moving; an update every 10th tick): median", med, "ns",
               base["median_ns"] if base else None, "no estimator", target, (med <= 1000) if target else None)
-        t.add(f"  with {name}: p99 / mean", rec["p99_ns"], "ns", None,
-              f"mean {rec['mean_ns']:.0f} ns, max {rec['max_ns'] / 1e3:.1f} us")
+        t.add(f"  with {name}: the ticks that run an update (1 in 10): median", rec.get("update_tick_median_ns"),
+              "ns", None, f"p99 of all ticks {rec['p99_ns']:.0f} ns, max {rec['max_ns'] / 1e3:.1f} us")
     sim = rt.get("BM_TickDistribution_SimulatedTissueEstimator/iterations:1")
     if sim:
         t.add("with the simulated plant (physics, two rings, Broyden): median", sim["median_ns"], "ns")
