@@ -46,7 +46,7 @@ NOMINAL_SCENARIO = "vagina"  # fixed-nominal: J of this scenario's unperturbed p
 
 #: The estimator of targeting and closed loop where the paper does not name one: the best one measured
 #: (the report's "Choice of the default estimator" gives the figures). The paper's rows keep theirs.
-DEFAULT_ESTIMATOR = "kalman"
+DEFAULT_ESTIMATOR = "tissue-motion"
 
 #: How a move ends, from the study's point of view.
 OUTCOMES = ("ARRIVED", "TIMEOUT", "ABORTED", "REFUSED")
