@@ -1,4 +1,4 @@
-// The figures of issue 6's table that the other benchmarks do not give:
+// The figures of the benchmark table (docs/benchmarks.md) that the other benchmarks do not give:
 //   - the distribution of one control tick timed tick by tick in C++
 //     (median, p99, p99.9 as counters, in ns): the controller alone on a
 //     ScriptedBackend, the same with each estimator attached and the arm

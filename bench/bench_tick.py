@@ -67,7 +67,7 @@ def main():
     _, line = row("C++ with the simulated arm (SimBackend)", cpp_simulated_tick_ns(args.ticks))
     print(line)
     print(f"ratio NumPy / C++: median x{ref.p50_ns / cpp.p50_ns:.0f}, p99 x{ref.p99_ns / cpp.p99_ns:.0f}")
-    print("targets (issue 6): C++ tick median <= 5 us, p99 <= 20 us")
+    print("targets (docs/benchmarks.md): C++ tick median <= 5 us, p99 <= 20 us")
 
 
 if __name__ == "__main__":

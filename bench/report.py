@@ -8,7 +8,7 @@ when `pin` is installed and the build has it, bench_pinocchio) with JSON
 output, measures the Python side in this process (binding overhead, batch
 calls against Python loops, the NumPy and Pinocchio references), and prints
 one table: each figure, its reference, their ratio (all measured in this
-run) and, where issue 6 sets one, the target and whether it is met. The
+run) and, where docs/benchmarks.md sets one, the target and whether it is met. The
 machines are shared: figures are for trends, never asserted by a test.
 """
 

@@ -1,7 +1,7 @@
 # The Python extension freewrist._core: one module, one file per area.
 find_package(Python 3.8 REQUIRED COMPONENTS Interpreter Development.Module)
 if(NOT pybind11_DIR)
-  # Debian's pybind11 2.10 segfaults with NumPy 2 (BUILD-NOTES): use PyPI's.
+  # Debian's pybind11 2.10 segfaults with NumPy 2 (docs/build.md): use PyPI's.
   execute_process(COMMAND "${Python_EXECUTABLE}" -m pybind11 --cmakedir
     OUTPUT_VARIABLE _freewrist_pybind11_dir OUTPUT_STRIP_TRAILING_WHITESPACE
     RESULT_VARIABLE _freewrist_pybind11_rc ERROR_QUIET)

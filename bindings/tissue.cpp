@@ -1,4 +1,4 @@
-// The orifice simulator (tissue models, DESIGN.md §5): configuration structs,
+// The orifice simulator (tissue models, docs/tissue.md): configuration structs,
 // the built-in elements, a trampoline so that an element can be written in
 // Python, and TissueEnvironment with batch calls. Scenario files are read by
 // the Python package (freewrist.scenarios), which builds these objects.
@@ -127,7 +127,7 @@ std::shared_ptr<TissueElement> hold_element(const py::object& element) {
 
 const char* kElementDoc = R"doc(
 A tissue element: a term of the energy E(u; W, t) whose minimum over the unit
-probe axis u gives the probe's quasi-static orientation (DESIGN.md §5).
+probe axis u gives the probe's quasi-static orientation (docs/tissue.md).
 
 Subclass it in Python (call TissueElement.__init__(self) first) and implement
 

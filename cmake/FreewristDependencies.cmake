@@ -3,7 +3,7 @@
 # same targets.
 #
 # Debian's orocos_kdl config exports no imported target, only the bare library
-# name "orocos-kdl"; we wrap it in freewrist::orocos_kdl (see BUILD-NOTES).
+# name "orocos-kdl"; we wrap it in freewrist::orocos_kdl (docs/build.md).
 include(CMakeFindDependencyMacro)
 
 find_dependency(Eigen3 3.3 NO_MODULE)

@@ -2,7 +2,7 @@
 # Runs every benchmark and prints ONE table (bench/report.py): the C++ Google
 # Benchmark executables and the Python side (bindings, batch calls, the NumPy
 # and Pinocchio references), every ratio measured in the same run, with the
-# targets of issue 6 and whether each is met. Figures are for trends: these
+# targets (docs/benchmarks.md) and whether each is met. Figures are for trends: these
 # machines are shared. Extra arguments go to bench/report.py (e.g. --quick,
 # --json FILE, --markdown FILE).
 set -euo pipefail

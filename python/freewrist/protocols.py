@@ -23,7 +23,7 @@ import numpy as np
 
 from . import _core as core
 
-RECORD_PERIOD_S = 0.01  # the estimator's rate, 100 Hz (DESIGN.md §3)
+RECORD_PERIOD_S = 0.01  # the estimator's rate, 100 Hz (docs/control.md)
 
 
 def minimum_jerk(start, end, duration: float, period: float) -> np.ndarray:

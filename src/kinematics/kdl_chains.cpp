@@ -8,7 +8,7 @@
 namespace freewrist {
 namespace {
 
-// Modified DH with KDL (BUILD-NOTES): KDL applies a segment's joint before its
+// Modified DH with KDL (docs/build.md): KDL applies a segment's joint before its
 // tip frame, so the revolute axis must be z of the DH frame, placed at its origin.
 KDL::Segment dh_segment(const ModifiedDhRow& row, const std::string& name, const KDL::RigidBodyInertia& inertia) {
   const KDL::Frame f = KDL::Frame::DH_Craig1989(row.a_prev_m, row.alpha_prev_rad, row.d_m, row.theta_offset_rad);

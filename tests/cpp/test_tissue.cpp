@@ -1,7 +1,7 @@
-// The orifice simulator (DESIGN.md §5): element derivatives against finite
+// The orifice simulator (docs/tissue.md): element derivatives against finite
 // differences, the equilibrium (zero moment about W, f_W = -dE*/dW), the
 // interaction matrix J of each model against the lever-arm formula and the
-// table of DESIGN.md §5, creep moving the instantaneous centre of rotation,
+// table of docs/tissue.md, creep moving the instantaneous centre of rotation,
 // breathing, friction, solver statuses and configuration errors.
 #include <gtest/gtest.h>
 
@@ -23,7 +23,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kL = 0.25;  // probe length
 
-// The DESIGN.md §5 check frame: W at the origin, the probe along +y (the
+// The check frame of docs/tissue.md: W at the origin, the probe along +y (the
 // insertion frame: y along the probe, x and z lateral).
 const Eigen::Vector3d kAxisY = Eigen::Vector3d::UnitY();
 
@@ -61,7 +61,7 @@ std::shared_ptr<TissueEnvironment> make_env() {
   return std::make_shared<TissueEnvironment>(config);
 }
 
-// The three rows of the DESIGN.md §5 table.
+// The three rows of the the table of docs/tissue.md.
 std::shared_ptr<TissueEnvironment> design_row1() {
   auto env = make_env();
   env->add_ring(ring("ring", 0.20, lateral(500, 500)));
@@ -73,7 +73,7 @@ std::shared_ptr<TissueEnvironment> design_row2() {
   env->add_ring(ring("inner", 0.22, lateral(1000, 1000)));
   return env;
 }
-// DESIGN.md does not list the parameters of row 3; these round values (two
+// docs/tissue.md does not list the parameters of row 3; these round values (two
 // anisotropic rings with principal axes turned by +20 and -15 deg, and an
 // isotropic 300 N/m cervix spring at the tip) reproduce it to 2e-3.
 std::shared_ptr<TissueEnvironment> design_row3() {
@@ -431,7 +431,7 @@ TEST(TissueInteractionMatrix, DesignTableRow3AnisotropicCanalAndCervixIsCoupled)
 }
 
 TEST(TissueInteractionMatrix, SingleRingIsAnExactFixedRcmEvenOffAxis) {
-  // The trap of DESIGN.md §5: one elastic ring on its own is a trocar.
+  // The trap of docs/tissue.md: one elastic ring on its own is a trocar.
   auto env = design_row1();
   const Eigen::Vector3d W(0.03, -0.02, 0.01);
   TissueEquilibrium eq;

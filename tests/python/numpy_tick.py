@@ -1,6 +1,6 @@
 """An independent pure-NumPy implementation of one LOCKED control tick.
 
-Written from DESIGN.md §2-3 and the documented conventions, not from the C++:
+Written from docs/model.md and docs/control.md and the documented conventions, not from the C++:
 modified-DH forward kinematics, the geometric wrist Jacobian, the gravity
 torque of the links and the wrist payload, the encoder velocity filter, the
 impedance law at W with its integral clamp, and the safety filter (rate limit

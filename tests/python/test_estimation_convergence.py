@@ -12,7 +12,7 @@ import freewrist as fw
 
 J_INIT = fw.PAPER_J_INIT
 J_DIAG = np.diag([-0.25, 1.0, -0.4])
-J_COUPLED = np.array([[-0.18, 0.0, -0.017], [0.0, 1.0, 0.0], [-0.03, 0.0, -0.141]])  # DESIGN.md §5, two rings + cervix
+J_COUPLED = np.array([[-0.18, 0.0, -0.017], [0.0, 1.0, 0.0], [-0.03, 0.0, -0.141]])  # docs/tissue.md, two rings + cervix
 J_GENERAL = np.array([[-0.22, 0.05, -0.03], [0.02, 0.95, 0.04], [-0.06, 0.01, -0.31]])
 
 FULL_ESTIMATORS = {

@@ -234,7 +234,7 @@ def test_the_vagina_is_coupled_and_anisotropic_and_the_foam_is_not():
 
 
 def test_single_ring_is_a_fixed_rcm_and_the_probe_weight_breaks_it():
-    # The trap of DESIGN.md §5 and what gets out of it.
+    # The trap of docs/tissue.md and what gets out of it.
     env = fw.TissueEnvironment()
     env.add_ring(cpp_ring("ring", 0.2, 500 * np.eye(3)))
     J, _ = fw.interaction_matrix_fd(env, [0, 0, 0], Y, L)

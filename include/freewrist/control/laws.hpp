@@ -37,7 +37,7 @@ class VelocityEstimator {
   bool primed_ = false;
 };
 
-/// Cartesian PI + damping at W with anti-windup (Eq. 2, DESIGN.md §3).
+/// Cartesian PI + damping at W with anti-windup (Eq. 2, docs/control.md).
 class WristImpedanceLaw {
  public:
   explicit WristImpedanceLaw(const WristImpedanceGains& gains) : gains_(gains) {}

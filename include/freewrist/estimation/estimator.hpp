@@ -1,5 +1,5 @@
 // The interface every online estimator of the interaction matrix J follows
-// (v_T = J v_W, DESIGN.md §4), and what they share: the status of one update,
+// (v_T = J v_W, docs/estimation.md), and what they share: the status of one update,
 // the health record, the screening of a sample, the ill-conditioning guard
 // and the safe (clamped) inverse used for targeting.
 //
@@ -7,7 +7,7 @@
 // Every vector is in the insertion frame (prefix I_: y along the probe axis,
 // x and z lateral; see insertion_frame.hpp), in which the paper gives every J.
 //
-// Real-time contract (DESIGN.md §7, KDL SolverI): constructors and reset(J0)
+// Real-time contract (docs/architecture.md; KDL SolverI): constructors and reset(J0)
 // validate and throw ConfigError naming the field; update(), update_absolute(),
 // J(), safe_inverse() and health() never throw and never allocate, and a
 // non-finite input never enters the state. Not thread-safe: one estimator per

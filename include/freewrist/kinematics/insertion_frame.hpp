@@ -1,4 +1,4 @@
-// The insertion frame I of the paper (DESIGN.md §2): y along the probe axis
+// The insertion frame I of the paper (docs/model.md): y along the probe axis
 // (penetration, from W toward T), x and z lateral. Every J, gain and
 // target of the paper (e.g. J_init = diag(-0.15, 1, -0.15)) is in it, and
 // the estimators expect their samples in it.
@@ -13,7 +13,7 @@
 // Fallback: when the axis is within asin(kUpParallelSin) ~ 5.7 deg of up (or
 // of -up), z_I is built the same way from the base unit axis least aligned
 // with the axis instead, and used_fallback() says so.
-// At the nominal pose (probe along base +x, DESIGN.md §2): x_I = -y_O,
+// At the nominal pose (probe along base +x, docs/model.md): x_I = -y_O,
 // y_I = x_O, z_I = z_O.
 //
 // R_IO maps base-frame vectors to the insertion frame: I_v = R_IO O_v. Points

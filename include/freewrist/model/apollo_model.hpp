@@ -4,7 +4,7 @@
 // modified Denavit-Hartenberg convention (Craig 1989): frame i relative to
 // frame i-1 is Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i).
 // Joints 1-3 are motorised and place the wrist centre W; joints 4-6 are a
-// passive spherical wrist whose axes meet at W. See DESIGN.md §2 and
+// passive spherical wrist whose axes meet at W. See docs/model.md and
 // docs/model.md for where each default value comes from.
 #pragma once
 
@@ -47,7 +47,7 @@ struct JointLimits {
 };
 
 /// The robot description. Default-constructed, it is the Apollo prototype
-/// of DESIGN.md §2 with the documented plausible mass properties.
+/// of docs/model.md with the documented plausible mass properties.
 struct ApolloModel {
   ApolloModel();
 

@@ -1,5 +1,5 @@
 // Faults the simulated backend can inject, scripted in time, to prove that
-// the supervisor detects each one and reaches its safe output (issue 7,
+// the supervisor detects each one and reaches its safe output (docs/reliability.md,
 // docs/reliability.md). The schedule is set at configuration time and held
 // in a fixed-capacity array: applying it in read/write allocates nothing.
 #pragma once

@@ -1,4 +1,4 @@
-// The orifice simulator (DESIGN.md §5): tissue elements and the environment
+// The orifice simulator (docs/tissue.md): tissue elements and the environment
 // that finds the probe's equilibrium among them. See docs/tissue.md.
 #pragma once
 

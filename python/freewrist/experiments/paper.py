@@ -1,5 +1,5 @@
 """The paper's figures (Chalard, Fazel and Vitrani 2021), for orientation only:
-their robot and phantom, not our simulator. DESIGN.md §4."""
+their robot and phantom, not our simulator. docs/estimation.md."""
 
 from .. import _core as core
 

@@ -12,7 +12,7 @@ The files are parsed, validated and built into the environment in C++
 wraps the result.
 
 A scenario's geometry is written in the *patient frame* P, placed relative to
-the robot's nominal pose (DESIGN.md §2, NominalPose): its origin is the
+the robot's nominal pose (docs/model.md, NominalPose): its origin is the
 orifice point, ``frame.wrist_to_origin_m`` (default 0.2 m,
 ``freewrist.WRIST_TO_ORIFICE``) from the nominal W along the nominal probe
 axis; y_P is the nominal probe axis (the canal axis, into the patient), z_P is

@@ -1,4 +1,4 @@
-// One tissue element of the orifice simulator (DESIGN.md §5): a term of the
+// One tissue element of the orifice simulator (docs/tissue.md): a term of the
 // energy E(u; W, t) whose minimum over the unit probe axis u gives the
 // quasi-static probe orientation for a wrist centre W.
 //

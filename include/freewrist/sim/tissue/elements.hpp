@@ -1,4 +1,4 @@
-// The built-in tissue elements of the orifice simulator (DESIGN.md §5).
+// The built-in tissue elements of the orifice simulator (docs/tissue.md).
 //
 // - RingElement: an elastic orifice or canal-wall ring. Rest point A, stiffness
 //   K (3x3), acting on the shaft point closest to A (the shaft slides through

@@ -1,4 +1,4 @@
-// The orifice simulator behind the WristEnvironment interface (DESIGN.md §5).
+// The orifice simulator behind the WristEnvironment interface (docs/tissue.md).
 //
 // TissueEnvironment holds tissue elements (rings, point contacts, the probe
 // weight, elements written in Python), an optional rigid trocar and an
