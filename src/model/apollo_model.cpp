@@ -95,7 +95,7 @@ void validate_body(const LinkInertia& link, const std::string& prefix) {
 }  // namespace
 
 ApolloModel::ApolloModel() {
-  // DESIGN.md §2, Table 1 read correctly: (alpha_{i-1}, a_{i-1}, d_i, theta offset).
+  // docs/model.md: the paper's Table 1 read correctly: (alpha_{i-1}, a_{i-1}, d_i, theta offset).
   dh = {{
       {0.0, 0.0, 0.0, 0.0},
       {kPi / 2.0, 0.0, 0.0, 0.0},

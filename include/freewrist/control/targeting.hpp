@@ -1,4 +1,4 @@
-// Tip targeting (DESIGN.md §3, the paper's Eq. 4 and Eq. 18): moving the
+// Tip targeting (docs/control.md, the paper's Eq. 4 and Eq. 18): moving the
 // probe tip T to a biopsy target with an estimate of the interaction matrix
 // J (v_T = J v_W) while the orifice deforms.
 //
