@@ -17,36 +17,12 @@
 #include "freewrist/rt/rt_runner.hpp"
 #include "freewrist/sim/session_setup.hpp"
 #include "plant.hpp"  // apps/freewrist_rt
+#include "rt/rt_test_support.hpp"  // tolerant(), quiet(), temp_path()
 
 namespace freewrist {
 namespace {
 
-ControllerConfig tolerant() {
-  ControllerConfig c;
-  c.watchdog.max_tick_interval_periods = 500.0;
-  c.watchdog.max_consecutive_overruns = 1000000;
-  return c;
-}
-
-RtRunnerOptions quiet(double duration_s) {
-  RtRunnerOptions o;
-  o.duration_s = duration_s;
-  o.realtime.enabled = false;
-  o.console = nullptr;
-  return o;
-}
-
-/// A file of this process alone (other test runs may share /tmp at the same time).
-std::string temp_path(const std::string& name) {
-  return (::testing::TempDir().empty() ? std::string("/tmp/") : ::testing::TempDir()) + std::to_string(::getpid()) +
-         "_" + name;
-}
-
-int count_columns(const std::string& line) {
-  int n = 1;
-  for (char c : line) n += c == ',';
-  return n;
-}
+using namespace rt_test;
 
 TEST(Plants, BackendSpecsAndTheirErrors) {
   EXPECT_EQ(make_plant("sim", SimBackendConfig{}, nullptr)->name(), "sim");
