@@ -70,8 +70,7 @@ bool TipMoveController::identification_may_help(CommandStatus refusal) const noe
          (refusal == CommandStatus::kRejectedIllConditioned || refusal == CommandStatus::kRejectedStepTooLarge);
 }
 
-void TipMoveController::start(const TipMoveRequest& request, double t_s, const Eigen::Vector3d& O_W,
-                              const Eigen::Vector3d& O_T, const TargetingJacobian& J) noexcept {
+void TipMoveController::open_request(const TipMoveRequest& request, double t_s) noexcept {
   request_ = request;
   result_ = MoveResult{};
   result_.outcome = MoveOutcome::kActive;
@@ -80,20 +79,17 @@ void TipMoveController::start(const TipMoveRequest& request, double t_s, const E
   result_.O_T_target = request.O_T_target;
   result_.O_T_target_end = request.O_T_target;
   result_.t_request_s = t_s;
-  identifying_ = false;
+}
+
+void TipMoveController::start(const TipMoveRequest& request, double t_s, const Eigen::Vector3d& O_W,
+                              const Eigen::Vector3d& O_T, const TargetingJacobian& J) noexcept {
+  open_request(request, t_s);
   begin_move(t_s, O_W, O_T, J);
 }
 
 void TipMoveController::start_identification(const TipMoveRequest& request, double t_s, const Eigen::Vector3d& O_W,
                                              const Eigen::Matrix3d& O_axes) noexcept {
-  request_ = request;
-  result_ = MoveResult{};
-  result_.outcome = MoveOutcome::kActive;
-  result_.law = request.law;
-  result_.target_frame = request.target_frame;
-  result_.O_T_target = request.O_T_target;
-  result_.O_T_target_end = request.O_T_target;
-  result_.t_request_s = t_s;
+  open_request(request, t_s);
   result_.t_start_s = t_s;
   result_.O_W_start = O_W;
   result_.O_W_goal = O_W;

@@ -114,6 +114,8 @@ class TipMoveController {
   const MoveResult& result() const noexcept { return result_; }
 
  private:
+  /// The request and the fresh result that both ways of starting a move share.
+  void open_request(const TipMoveRequest& request, double t_s) noexcept;
   void begin_move(double t_s, const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_T,
                   const TargetingJacobian& J) noexcept;
   TipStep identification_step(double t_s, double dt_s, const Eigen::Vector3d& O_W, const Eigen::Vector3d& O_v_W,
