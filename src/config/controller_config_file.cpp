@@ -2,6 +2,8 @@
 
 #include <climits>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "toml_schema.hpp"
 
@@ -35,6 +37,23 @@ class Fields {
   void vector3(const char* key, Eigen::Vector3d& member) {
     if (t_ && (t_->contains(key) || required_)) member = *r_.vector3(t_, path_, key, required_, member);
     else if (!t_ && required_) r_.fail(Reader::join(path_, key), "missing (required)");
+  }
+  void boolean(const char* key, bool& member) {
+    if (t_ && (t_->contains(key) || required_)) member = *r_.boolean(t_, path_, key, required_, member);
+    else if (!t_ && required_) r_.fail(Reader::join(path_, key), "missing (required)");
+  }
+  /// An enum by its name in table (named_enum.hpp), e.g. open_loop_model = "rigid_probe".
+  template <class Enum, std::size_t N>
+  void choice(const char* key, Enum& member, const NamedValue<Enum> (&table)[N]) {
+    std::vector<std::string> names;
+    for (const auto& entry : table) names.emplace_back(entry.name);
+    if (t_ && (t_->contains(key) || required_)) {
+      const std::string name = *r_.string(t_, path_, key, required_, std::string(name_in(table, member)), names);
+      for (const auto& entry : table)
+        if (name == entry.name) member = entry.value;
+    } else if (!t_ && required_) {
+      r_.fail(Reader::join(path_, key), "missing (required)");
+    }
   }
   void matrix3(const char* key, Eigen::Matrix3d& member) {
     const std::string field = Reader::join(path_, key);
@@ -91,12 +110,16 @@ ControllerConfig read_config(const Reader& r, const Table& root, bool all) {
   read_limits(r, top, "", "adjustment", c.adjustment, all);
   {
     const Table t = r.sub_table(top, "", "targeting", all,
-                                {"closed_loop", "tip_setpoint", "dwell_s", "max_wrist_step_m", "min_singular_value",
+                                {"closed_loop", "tip_setpoint", "identification", "dwell_s", "max_wrist_step_m",
+                                 "max_wrist_travel_m", "open_loop_model", "tissue_feedforward", "min_singular_value",
                                  "estimator_decimation", "estimator_stale_periods", "fallback_J"});
     TargetingConfig& tc = c.targeting;
     Fields g(r, t, "targeting", all);
     g.number("dwell_s", tc.dwell_s);
     g.number("max_wrist_step_m", tc.max_wrist_step_m);
+    g.number("max_wrist_travel_m", tc.max_wrist_travel_m);
+    g.choice("open_loop_model", tc.open_loop_model, kOpenLoopModelNames);
+    g.boolean("tissue_feedforward", tc.tissue_feedforward);
     g.number("min_singular_value", tc.min_singular_value);
     g.integer("estimator_decimation", tc.estimator_decimation);
     g.integer("estimator_stale_periods", tc.estimator_stale_periods);
@@ -104,6 +127,13 @@ ControllerConfig read_config(const Reader& r, const Table& root, bool all) {
     if (t) {
       read_gains(r, t, "targeting", "closed_loop", tc.closed_loop, all);
       read_limits(r, t, "targeting", "tip_setpoint", tc.tip_setpoint, all);
+      IdentificationConfig& id = tc.identification;
+      Fields h(r, r.sub_table(t, "targeting", "identification", all, {"enabled", "amplitude_m", "max_speed_m_s", "cycles"}),
+               "targeting.identification", all);
+      h.boolean("enabled", id.enabled);
+      h.number("amplitude_m", id.amplitude_m);
+      h.number("max_speed_m_s", id.max_speed_m_s);
+      h.integer("cycles", id.cycles);
     }
   }
   {
@@ -182,12 +212,18 @@ std::string controller_config_to_toml(const ControllerConfig& c) {
   limits("adjustment", c.adjustment);
   const TargetingConfig& t = c.targeting;
   os << "\n[targeting]\ndwell_s = " << f(t.dwell_s) << "\nmax_wrist_step_m = " << f(t.max_wrist_step_m)
+     << "\nmax_wrist_travel_m = " << f(t.max_wrist_travel_m) << "\nopen_loop_model = \"" << to_string(t.open_loop_model)
+     << "\"\ntissue_feedforward = " << (t.tissue_feedforward ? "true" : "false")
      << "\nmin_singular_value = " << f(t.min_singular_value) << "\nestimator_decimation = " << t.estimator_decimation
      << "\nestimator_stale_periods = " << t.estimator_stale_periods << "\nfallback_J = [";
   for (int i = 0; i < 3; ++i) os << (i ? ", " : "") << vec(t.fallback_J.row(i).transpose());
   os << "]\n";
   gains("targeting.closed_loop", t.closed_loop);
   limits("targeting.tip_setpoint", t.tip_setpoint);
+  const IdentificationConfig& id = t.identification;
+  os << "\n[targeting.identification]\nenabled = " << (id.enabled ? "true" : "false")
+     << "\namplitude_m = " << f(id.amplitude_m) << "\nmax_speed_m_s = " << f(id.max_speed_m_s)
+     << "\ncycles = " << id.cycles << "\n";
   os << "\n[watchdog]\nmax_tick_interval_periods = " << f(c.watchdog.max_tick_interval_periods)
      << "\noverrun_tolerance = " << f(c.watchdog.overrun_tolerance)
      << "\nmax_consecutive_overruns = " << c.watchdog.max_consecutive_overruns << "\n";

@@ -347,6 +347,19 @@ std::optional<std::string> Reader::string(const Table& t, const std::string& pat
   return s->get();
 }
 
+std::optional<bool> Reader::boolean(const Table& t, const std::string& path, const std::string& key, bool required,
+                                    const std::optional<bool>& fallback) const {
+  const std::string sub = join(path, key);
+  if (!t->contains(key)) {
+    if (required) fail(sub, "missing (required)");
+    return fallback;
+  }
+  const Node node = t->get(key);
+  const auto b = node->is_value() ? node->as<bool>() : nullptr;
+  if (!b) fail(sub, "must be true or false (got " + repr(node) + ")");
+  return b->get();
+}
+
 Eigen::Vector3d Reader::vector3_node(const Node& node, const std::string& path, const Num& item) const {
   if (!node->is_array() || node->as_array()->get().size() != 3)
     fail(path, "must be a list of 3 numbers (got " + repr(node) + ")");

@@ -135,6 +135,10 @@ class Reader {
                                     const std::optional<std::string>& fallback = std::nullopt,
                                     const std::vector<std::string>& choices = {}) const;
 
+  /// A boolean (true / false, never a number); the fallback when missing and optional.
+  std::optional<bool> boolean(const Table& t, const std::string& path, const std::string& key, bool required,
+                              const std::optional<bool>& fallback = std::nullopt) const;
+
   /// A list of 3 numbers, each checked with item (required, or the fallback when given).
   std::optional<Eigen::Vector3d> vector3(const Table& t, const std::string& path, const std::string& key, bool required,
                                          const std::optional<Eigen::Vector3d>& fallback = std::nullopt,

@@ -43,6 +43,13 @@ TEST(ControllerConfigFile, EveryFieldRoundTrips) {
   c.targeting.dwell_s = 0.3;
   c.targeting.estimator_decimation = 5;
   c.targeting.estimator_stale_periods = 7;
+  c.targeting.max_wrist_travel_m = 0.045;
+  c.targeting.open_loop_model = OpenLoopModel::kLinear;
+  c.targeting.tissue_feedforward = false;
+  c.targeting.identification.enabled = false;
+  c.targeting.identification.amplitude_m = 1.5e-3;
+  c.targeting.identification.max_speed_m_s = 0.01;
+  c.targeting.identification.cycles = 3;
   c.targeting.fallback_J << -1.2, 0.01, 0.0, 0.0, 1.0, 0.0, 0.02, 0.0, -1.3;
   c.watchdog.max_tick_interval_periods = 10.0;
   c.watchdog.max_consecutive_overruns = 50;
@@ -54,6 +61,12 @@ TEST(ControllerConfigFile, EveryFieldRoundTrips) {
   EXPECT_EQ(controller_config_to_toml(back), text);
   EXPECT_EQ(back.targeting.fallback_J, c.targeting.fallback_J);
   EXPECT_EQ(back.torque_rate_limit_nm_s, c.torque_rate_limit_nm_s);
+  EXPECT_EQ(back.targeting.open_loop_model, OpenLoopModel::kLinear);
+  EXPECT_FALSE(back.targeting.tissue_feedforward);
+  EXPECT_FALSE(back.targeting.identification.enabled);
+  EXPECT_DOUBLE_EQ(back.targeting.max_wrist_travel_m, 0.045);
+  EXPECT_DOUBLE_EQ(back.targeting.identification.amplitude_m, 1.5e-3);
+  EXPECT_EQ(back.targeting.identification.cycles, 3);
 }
 
 TEST(ControllerConfigFile, MissingKeysKeepTheirDefaults) {
@@ -82,11 +95,17 @@ TEST(ControllerConfigFile, BadFilesNameTheFileTheFieldAndTheReason) {
       {"torque_rate_limit_nm_s = [1.0, 2.0]\n", "torque_rate_limit_nm_s", "must be a list of 3 numbers"},
       {"[targeting]\nfallback_J = 3.0\n", "targeting.fallback_J", "must be [j_xx, j_yy, j_zz]"},
       {"impedance = 3.0\n", "impedance", "must be a table"},
+      {"[targeting]\nopen_loop_model = \"rigid\"\n", "targeting.open_loop_model", "must be one of 'linear', 'rigid_probe'"},
+      {"[targeting]\ntissue_feedforward = 1\n", "targeting.tissue_feedforward", "must be true or false"},
+      {"[targeting.identification]\nenabled = \"yes\"\n", "targeting.identification.enabled", "must be true or false"},
+      {"[targeting.identification]\nperiod_s = 1.0\n", "targeting.identification.period_s", ""},
+      {"[targeting.identification]\ncycles = 1.5\n", "targeting.identification.cycles", ""},
       // ranges: ControllerConfig::validate, named in the file's terms
       {"period_s = 0.5\n", "period_s", "must be in (0, 0.01] s"},
       {"[impedance]\nstiffness_n_m = -1.0\n", "impedance.stiffness_n_m", "must be finite and >= 0"},
       {"[watchdog]\nmax_tick_interval_periods = 0.5\n", "watchdog.max_tick_interval_periods", ""},
       {"[monitor]\nbrake_engage_timeout_ticks = 0\n", "monitor.brake_engage_timeout_ticks", "must be >= 1"},
+      {"[targeting.identification]\namplitude_m = 0.003\n", "targeting.identification.amplitude_m", "must be in (0, 0.002] m"},
       {"period_s = \n", "(syntax)", ""},
   };
   for (const Bad& c : cases) {

@@ -6,7 +6,8 @@
 //   period_s, free_damping_n_s_m, velocity_filter_cutoff_hz,
 //   torque_rate_limit_nm_s = [a, b, c], torque_limit_scale, flight_recorder_ticks,
 //   [impedance], [adjustment], [targeting] (fallback_J = [d1, d2, d3] or a 3x3),
-//   [targeting.closed_loop], [targeting.tip_setpoint], [watchdog], [monitor].
+//   [targeting.closed_loop], [targeting.tip_setpoint], [targeting.identification],
+//   [watchdog], [monitor]; enums by name (open_loop_model = "rigid_probe").
 // A missing key keeps its ControllerConfig{} default (unless every field is
 // required). The file is checked for unknown keys and types here, then the
 // values by ControllerConfig::validate() (the one place the ranges live).
