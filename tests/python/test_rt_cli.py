@@ -91,7 +91,8 @@ def test_the_shared_machine_watchdog_is_config_vm_gains(rt):
 
 def test_beside_busy_loops(rt, tmp_path):
     """The README's command with two busy loops beside it: with SCHED_FIFO it runs
-    to its end; without, it says so in one line (and what the watchdog is)."""
+    to its end (or the watchdog latches on a stall the summary shows); without,
+    it says so in one line (and what the watchdog is)."""
     busy = [subprocess.Popen([sys.executable, "-c", "import time\nend = time.time() + 30\nwhile time.time() < end: pass"])
             for _ in range(2)]
     try:
@@ -103,7 +104,15 @@ def test_beside_busy_loops(rt, tmp_path):
             p.wait()
     summary = json.loads((tmp_path / "a.json").read_text())
     if summary["realtime"]["fifo"]:
-        assert out.returncode == 0, out.stdout + out.stderr
+        # SCHED_FIFO wins over the busy loops, but a shared machine can still stall
+        # the whole process (a hypervisor or cgroup pause). Then the watchdog must
+        # latch, and only for a stall the summary itself measured.
+        if out.returncode != 0:
+            assert out.returncode == 3 and summary["fault"] == "watchdog", out.stdout + out.stderr
+            watchdog_periods = tomllib.loads((ROOT / "config" / "vm_gains.toml").read_text())["watchdog"][
+                "max_tick_interval_periods"]
+            stalled = summary["period"]["max_us"] > watchdog_periods * 1000.0 or summary["skipped_deadlines"] > 0
+            assert stalled, out.stdout
     else:
         assert "no SCHED_FIFO" in out.stderr
     warnings = [line for line in no_rt.stderr.splitlines() if "no SCHED_FIFO" in line]
