@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "freewrist/linalg.hpp"
 
@@ -261,7 +262,8 @@ void Supervisor::refresh_jacobian() noexcept {
   Eigen::Vector3d singular;  // from the inverse's own decomposition
   // (R^T J R)^-1 = R^T J^-1 R: the inverse maps like J itself.
   J_.O_J_inverse = frame_.J_to_base(clamped_inverse(I_J, tc.min_singular_value, &singular));
-  J_.invertible = singular.allFinite() && singular(2) >= tc.min_singular_value;
+  J_.smallest_singular_value = singular.allFinite() ? singular(2) : std::numeric_limits<double>::quiet_NaN();
+  J_.invertible = J_.smallest_singular_value >= tc.min_singular_value;
   J_.O_J = frame_.J_to_base(I_J);
   ++J_.version;
   record_.I_J = I_J;

@@ -284,6 +284,55 @@ TEST_F(TipControl, AWrongJCannotDriveWAwayTheTravelBoundEndsTheMoveWithItsOwnOut
   EXPECT_LT(sup().move_result().wrist_travel_max_m, 1e-3);
 }
 
+// J set by the test at each update: a J re-estimated near the refusal threshold.
+class ScriptedJEstimator final : public JacobianEstimator {
+ public:
+  explicit ScriptedJEstimator(const Eigen::Matrix3d& J)
+      : JacobianEstimator("ScriptedJEstimator", J, 1e-4, EstimatorLimits{}), next_(J) {}
+  const char* name() const noexcept override { return "scripted-J"; }
+  EstimatorStatus update(const Eigen::Vector3d&, const Eigen::Vector3d&) noexcept override {
+    J_ = next_;
+    return finish(EstimatorStatus::kUpdated);
+  }
+  std::unique_ptr<JacobianEstimator> clone() const override { return std::make_unique<ScriptedJEstimator>(*this); }
+  void set_next(const Eigen::Matrix3d& J) { next_ = J; }
+
+ private:
+  Eigen::Matrix3d next_;
+};
+
+TEST_F(TipControl, AMoveUnderWayGoesOnWhileJStaysAboveTheHysteresisAndStopsBelowIt) {
+  // J's z lever arm re-estimated at 0.9 and then 0.7 x min_singular_value during
+  // a move along x: the first goes on (0.9 >= move_singular_value_ratio 0.8),
+  // the second ends it ILL_CONDITIONED; with the ratio 1 the first ends it.
+  const auto outcome_after = [&](double ratio, double z_lever_arm) {
+    ControllerConfig config = without_identification();
+    config.targeting.move_singular_value_ratio = ratio;
+    build(config);
+    auto estimator = std::make_shared<ScriptedJEstimator>(lever_arm);
+    sup().attach_estimator(estimator);
+    EXPECT_EQ(sup().start_tip_move(request_to(lateral(0.003, 0.0), TipLaw::kClosedLoop)), CommandStatus::kAccepted);
+    session->run(200);
+    EXPECT_EQ(sup().move_result().outcome, MoveOutcome::kActive);
+    estimator->set_next(Eigen::Vector3d(-0.25, 1.0, -z_lever_arm).asDiagonal());
+    session->run(100);  // 10 estimator updates
+    EXPECT_NE(sup().mode(), Mode::kFault);
+    return sup().move_result().outcome;
+  };
+  const double threshold = TargetingConfig{}.min_singular_value;
+  EXPECT_DOUBLE_EQ(TargetingConfig{}.move_singular_value_ratio, 0.8);
+  EXPECT_EQ(outcome_after(0.8, 0.9 * threshold), MoveOutcome::kActive);
+  EXPECT_EQ(outcome_after(0.8, 0.7 * threshold), MoveOutcome::kIllConditioned);
+  EXPECT_EQ(outcome_after(1.0, 0.9 * threshold), MoveOutcome::kIllConditioned);
+  // A NaN J is no J: it ends the move whatever the ratio.
+  EXPECT_EQ(outcome_after(0.8, kNaN), MoveOutcome::kIllConditioned);
+  // The start still needs the threshold itself.
+  build(without_identification());
+  sup().attach_estimator(std::make_shared<FixedEstimator>(Eigen::Vector3d(-0.25, 1.0, -0.9 * threshold).asDiagonal()));
+  EXPECT_EQ(sup().start_tip_move(request_to(lateral(0.003, 0.0), TipLaw::kClosedLoop)),
+            CommandStatus::kRejectedIllConditioned);
+}
+
 // J fixed at the trocar's lever arm, and the tissue's motion known exactly:
 // what the closed loop does with a perfect estimate of d (the truth of the
 // breathing trocar: the tip moves by L / |F - W| = 1.25 x the fulcrum).

@@ -79,6 +79,9 @@ def test_rigid_probe_model_refuses_bad_input():
 @pytest.mark.parametrize("field, value, name", [
     ("max_wrist_travel_m", math.nan, "max_wrist_travel_m"),
     ("max_wrist_travel_m", 0.0, "max_wrist_travel_m"),
+    ("move_singular_value_ratio", 0.0, "move_singular_value_ratio"),
+    ("move_singular_value_ratio", 1.5, "move_singular_value_ratio"),
+    ("move_singular_value_ratio", math.nan, "move_singular_value_ratio"),
     ("amplitude_m", 0.003, "identification.amplitude_m"),  # more than 2 mm
     ("amplitude_m", -1e-3, "identification.amplitude_m"),
     ("max_speed_m_s", math.inf, "identification.max_speed_m_s"),
@@ -99,17 +102,20 @@ def test_tip_control_settings_are_checked_naming_the_field(field, value, name):
 
 
 def test_conditions_turn_each_feature_off_and_round_trip_their_flags():
-    off = from_flags(["--no-identification", "--linear-open-loop", "--no-feedforward"])
-    assert (off.identification, off.rigid_open_loop, off.feedforward) == (False, False, False)
+    off = from_flags(["--no-identification", "--linear-open-loop", "--no-feedforward", "--no-move-hysteresis"])
+    assert (off.identification, off.rigid_open_loop, off.feedforward, off.move_hysteresis) == (False,) * 4
     assert from_flags(off.cli_flags()) == off
     assert "identification motion off" in off.label() and "linear open loop" in off.label()
+    assert "move hysteresis off" in off.label() and off.as_dict()["move_hysteresis"] is False
     config = off.controller_config()
     assert not config.targeting.identification.enabled
     assert config.targeting.open_loop_model == fw.OpenLoopModel.LINEAR
     assert not config.targeting.tissue_feedforward
+    assert config.targeting.move_singular_value_ratio == 1.0
     shipped = Conditions().controller_config()
     assert shipped.targeting.identification.enabled and shipped.targeting.tissue_feedforward
     assert shipped.targeting.open_loop_model == fw.OpenLoopModel.RIGID_PROBE
+    assert shipped.targeting.move_singular_value_ratio == fw.TargetingConfig().move_singular_value_ratio == 0.8
 
 
 # ---------------------------------------------------------------- on random patients

@@ -14,7 +14,8 @@ Flags (every study command takes them): ``--no-breathing``, ``--no-creep``, ``--
 friction), ``--no-explore`` (no FREE sweep before the moves), ``--no-identification`` (no
 identification motion before a refusal), ``--linear-open-loop`` (the paper's Eq. 4 instead of the
 rigid-probe open loop), ``--no-feedforward`` (the closed loop without the tissue motion's
-feed-forward), ``--min-singular-value X`` (the refusal
+feed-forward), ``--no-move-hysteresis`` (a move under way stops at the refusal threshold itself),
+``--min-singular-value X`` (the refusal
 threshold of J), ``--estimator-param NAME=VALUE`` (repeatable, e.g. ``alpha=0.05``: on top of the
 paper's parameters).
 """
@@ -44,6 +45,7 @@ class Conditions:
     identification: bool = True     # the identification motion before a move J would refuse
     rigid_open_loop: bool = True    # the open loop's rigid-probe model (off: the paper's Eq. 4)
     feedforward: bool = True        # the closed loop's feed-forward of the tissue's motion
+    move_hysteresis: bool = True    # a move under way goes on down to move_singular_value_ratio x the threshold
     min_singular_value: float | None = None  # None: ControllerConfig's default
     estimator_params: tuple = field(default_factory=tuple)  # ((name, value), ...) on top of the paper's
 
@@ -94,6 +96,8 @@ class Conditions:
             targeting.open_loop_model = core.OpenLoopModel.LINEAR
         if not self.feedforward:
             targeting.tissue_feedforward = False
+        if not self.move_hysteresis:
+            targeting.move_singular_value_ratio = 1.0
         config.targeting = targeting
         return config
 
@@ -107,7 +111,8 @@ class Conditions:
         parts = [name for name, on in (("breathing", self.breathing), ("creep", self.creep),
                                        ("quantisation", self.quantize_encoders), ("friction", self.friction),
                                        ("FREE sweep", self.explore), ("identification motion", self.identification),
-                                       ("feed-forward", self.feedforward)) if not on]
+                                       ("feed-forward", self.feedforward),
+                                       ("move hysteresis", self.move_hysteresis)) if not on]
         words = [f"{p} off" for p in parts]
         if not self.stiffening:
             words.append("linear tissue")
@@ -124,7 +129,8 @@ class Conditions:
                                        ("--linear-tissue", self.stiffening), ("--no-friction", self.friction),
                                        ("--no-explore", self.explore), ("--no-identification", self.identification),
                                        ("--linear-open-loop", self.rigid_open_loop),
-                                       ("--no-feedforward", self.feedforward)) if not on]
+                                       ("--no-feedforward", self.feedforward),
+                                       ("--no-move-hysteresis", self.move_hysteresis)) if not on]
         if self.min_singular_value is not None:
             flags += ["--min-singular-value", f"{self.min_singular_value:g}"]
         for k, v in self.estimator_params:
@@ -135,7 +141,7 @@ class Conditions:
         return {"breathing": self.breathing, "creep": self.creep, "quantize_encoders": self.quantize_encoders,
                 "stiffening": self.stiffening, "friction": self.friction, "explore": self.explore,
                 "identification": self.identification, "rigid_open_loop": self.rigid_open_loop,
-                "feedforward": self.feedforward,
+                "feedforward": self.feedforward, "move_hysteresis": self.move_hysteresis,
                 "min_singular_value": self.min_singular_value, "estimator_params": dict(self.estimator_params)}
 
 
@@ -157,6 +163,9 @@ def add_arguments(parser) -> None:
                    help="the open loop of the paper (Eq. 4) instead of the rigid-probe model")
     g.add_argument("--no-feedforward", action="store_true",
                    help="the closed loop without the feed-forward of the tissue's motion")
+    g.add_argument("--no-move-hysteresis", action="store_true",
+                   help="a move under way stops ILL_CONDITIONED at the refusal threshold itself "
+                        "(targeting.move_singular_value_ratio = 1)")
     g.add_argument("--min-singular-value", type=float_in(0.0, 1e3, lo_open=True), help="J's refusal threshold (default: the controller's)")
     g.add_argument("--estimator-param", action="append", default=[], metavar="NAME=VALUE",
                    help="an estimator parameter on top of the paper's (repeatable), e.g. alpha=0.05")
@@ -176,7 +185,7 @@ def from_arguments(args) -> Conditions:
                       quantize_encoders=not args.no_quantisation, stiffening=not args.linear_tissue,
                       friction=not args.no_friction, explore=not args.no_explore,
                       identification=not args.no_identification, rigid_open_loop=not args.linear_open_loop,
-                      feedforward=not args.no_feedforward,
+                      feedforward=not args.no_feedforward, move_hysteresis=not args.no_move_hysteresis,
                       min_singular_value=args.min_singular_value, estimator_params=tuple(params.items()))
 
 
