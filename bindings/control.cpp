@@ -125,8 +125,9 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readwrite("dwell", &TargetingConfig::dwell_s)
       .def_readwrite("max_wrist_step", &TargetingConfig::max_wrist_step_m)
       .def_readwrite("min_singular_value", &TargetingConfig::min_singular_value)
-      .def_readwrite("move_singular_value_ratio", &TargetingConfig::move_singular_value_ratio,
-                     "A move under way stops ILL_CONDITIONED only below this fraction of min_singular_value.")
+      .def_readwrite("closed_loop_singular_value_ratio", &TargetingConfig::closed_loop_singular_value_ratio,
+                     "A closed-loop move under way stops ILL_CONDITIONED only below this fraction of "
+                     "min_singular_value (the open loop stops at min_singular_value).")
       .def_readwrite("estimator_decimation", &TargetingConfig::estimator_decimation)
       .def_readwrite("estimator_stale_periods", &TargetingConfig::estimator_stale_periods)
       .def_readwrite("max_wrist_travel_m", &TargetingConfig::max_wrist_travel_m)

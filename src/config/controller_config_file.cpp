@@ -112,7 +112,7 @@ ControllerConfig read_config(const Reader& r, const Table& root, bool all) {
     const Table t = r.sub_table(top, "", "targeting", all,
                                 {"closed_loop", "tip_setpoint", "identification", "dwell_s", "max_wrist_step_m",
                                  "max_wrist_travel_m", "open_loop_model", "tissue_feedforward", "min_singular_value",
-                                 "move_singular_value_ratio", "estimator_decimation", "estimator_stale_periods", "fallback_J"});
+                                 "closed_loop_singular_value_ratio", "estimator_decimation", "estimator_stale_periods", "fallback_J"});
     TargetingConfig& tc = c.targeting;
     Fields g(r, t, "targeting", all);
     g.number("dwell_s", tc.dwell_s);
@@ -121,7 +121,7 @@ ControllerConfig read_config(const Reader& r, const Table& root, bool all) {
     g.choice("open_loop_model", tc.open_loop_model, kOpenLoopModelNames);
     g.boolean("tissue_feedforward", tc.tissue_feedforward);
     g.number("min_singular_value", tc.min_singular_value);
-    g.number("move_singular_value_ratio", tc.move_singular_value_ratio);
+    g.number("closed_loop_singular_value_ratio", tc.closed_loop_singular_value_ratio);
     g.integer("estimator_decimation", tc.estimator_decimation);
     g.integer("estimator_stale_periods", tc.estimator_stale_periods);
     g.matrix3("fallback_J", tc.fallback_J);
@@ -216,7 +216,7 @@ std::string controller_config_to_toml(const ControllerConfig& c) {
      << "\nmax_wrist_travel_m = " << f(t.max_wrist_travel_m) << "\nopen_loop_model = \"" << to_string(t.open_loop_model)
      << "\"\ntissue_feedforward = " << (t.tissue_feedforward ? "true" : "false")
      << "\nmin_singular_value = " << f(t.min_singular_value)
-     << "\nmove_singular_value_ratio = " << f(t.move_singular_value_ratio) << "\nestimator_decimation = " << t.estimator_decimation
+     << "\nclosed_loop_singular_value_ratio = " << f(t.closed_loop_singular_value_ratio) << "\nestimator_decimation = " << t.estimator_decimation
      << "\nestimator_stale_periods = " << t.estimator_stale_periods << "\nfallback_J = [";
   for (int i = 0; i < 3; ++i) os << (i ? ", " : "") << vec(t.fallback_J.row(i).transpose());
   os << "]\n";

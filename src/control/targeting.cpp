@@ -132,9 +132,9 @@ void TargetingConfig::validate(const char* owner) const {
   identification.validate((o + ".identification").c_str());
   require(std::isfinite(min_singular_value) && min_singular_value > 0.0 && min_singular_value < 1.0,
           o + ".min_singular_value", "must be in (0, 1)");
-  require(std::isfinite(move_singular_value_ratio) && move_singular_value_ratio > 0.0 &&
-              move_singular_value_ratio <= 1.0,
-          o + ".move_singular_value_ratio", "must be in (0, 1]");
+  require(std::isfinite(closed_loop_singular_value_ratio) && closed_loop_singular_value_ratio > 0.0 &&
+              closed_loop_singular_value_ratio <= 1.0,
+          o + ".closed_loop_singular_value_ratio", "must be in (0, 1]");
   require(estimator_decimation >= 1 && estimator_decimation <= 1000, o + ".estimator_decimation",
           "must be in [1, 1000] ticks");
   require(estimator_stale_periods >= 1, o + ".estimator_stale_periods", "must be >= 1");

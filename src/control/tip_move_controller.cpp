@@ -204,10 +204,14 @@ TipStep TipMoveController::step(double t_s, double dt_s, const Eigen::Vector3d& 
     result_.time_to_half_mm_s = std::numeric_limits<double>::quiet_NaN();
   else if (std::isnan(result_.time_to_half_mm_s))
     result_.time_to_half_mm_s = elapsed;
-  // Hysteresis: a move J let start goes on while J stays above a fraction of
-  // the threshold (the inverse is clamped at the threshold all the while), so
-  // estimator noise at the threshold does not end it half-way.
-  if (!J.invertible && !(J.smallest_singular_value >= config_.move_singular_value_ratio * config_.min_singular_value)) {
+  // Hysteresis for the closed loop: it sees T and corrects for J's error, so a
+  // move J let start goes on while J stays above a fraction of the threshold
+  // (the inverse clamped at the threshold all the while): estimator noise at
+  // the threshold does not end it half-way. The open loop trusts J alone.
+  const bool keeps_going =
+      J.invertible ||
+      (closed && J.smallest_singular_value >= config_.closed_loop_singular_value_ratio * config_.min_singular_value);
+  if (!keeps_going) {
     out.outcome = MoveOutcome::kIllConditioned;
     return out;
   }

@@ -44,7 +44,7 @@ TEST(ControllerConfigFile, EveryFieldRoundTrips) {
   c.targeting.estimator_decimation = 5;
   c.targeting.estimator_stale_periods = 7;
   c.targeting.max_wrist_travel_m = 0.045;
-  c.targeting.move_singular_value_ratio = 0.65;
+  c.targeting.closed_loop_singular_value_ratio = 0.65;
   c.targeting.open_loop_model = OpenLoopModel::kLinear;
   c.targeting.tissue_feedforward = false;
   c.targeting.identification.enabled = false;
@@ -66,7 +66,7 @@ TEST(ControllerConfigFile, EveryFieldRoundTrips) {
   EXPECT_FALSE(back.targeting.tissue_feedforward);
   EXPECT_FALSE(back.targeting.identification.enabled);
   EXPECT_DOUBLE_EQ(back.targeting.max_wrist_travel_m, 0.045);
-  EXPECT_DOUBLE_EQ(back.targeting.move_singular_value_ratio, 0.65);
+  EXPECT_DOUBLE_EQ(back.targeting.closed_loop_singular_value_ratio, 0.65);
   EXPECT_DOUBLE_EQ(back.targeting.identification.amplitude_m, 1.5e-3);
   EXPECT_EQ(back.targeting.identification.cycles, 3);
 }
@@ -107,7 +107,7 @@ TEST(ControllerConfigFile, BadFilesNameTheFileTheFieldAndTheReason) {
       {"[impedance]\nstiffness_n_m = -1.0\n", "impedance.stiffness_n_m", "must be finite and >= 0"},
       {"[watchdog]\nmax_tick_interval_periods = 0.5\n", "watchdog.max_tick_interval_periods", ""},
       {"[monitor]\nbrake_engage_timeout_ticks = 0\n", "monitor.brake_engage_timeout_ticks", "must be >= 1"},
-      {"[targeting]\nmove_singular_value_ratio = 1.2\n", "targeting.move_singular_value_ratio", "must be in (0, 1]"},
+      {"[targeting]\nclosed_loop_singular_value_ratio = 1.2\n", "targeting.closed_loop_singular_value_ratio", "must be in (0, 1]"},
       {"[targeting.identification]\namplitude_m = 0.003\n", "targeting.identification.amplitude_m", "must be in (0, 0.002] m"},
       {"period_s = \n", "(syntax)", ""},
   };

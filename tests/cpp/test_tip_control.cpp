@@ -301,17 +301,18 @@ class ScriptedJEstimator final : public JacobianEstimator {
   Eigen::Matrix3d next_;
 };
 
-TEST_F(TipControl, AMoveUnderWayGoesOnWhileJStaysAboveTheHysteresisAndStopsBelowIt) {
+TEST_F(TipControl, AClosedLoopMoveGoesOnWhileJStaysAboveTheHysteresisAndStopsBelowIt) {
   // J's z lever arm re-estimated at 0.9 and then 0.7 x min_singular_value during
-  // a move along x: the first goes on (0.9 >= move_singular_value_ratio 0.8),
-  // the second ends it ILL_CONDITIONED; with the ratio 1 the first ends it.
-  const auto outcome_after = [&](double ratio, double z_lever_arm) {
+  // a move along x: the first goes on (0.9 >= closed_loop_singular_value_ratio 0.8),
+  // the second ends it ILL_CONDITIONED; with the ratio 1 the first ends it, and
+  // so does it the open loop's (which trusts J alone: no hysteresis).
+  const auto outcome_after = [&](double ratio, double z_lever_arm, TipLaw law = TipLaw::kClosedLoop) {
     ControllerConfig config = without_identification();
-    config.targeting.move_singular_value_ratio = ratio;
+    config.targeting.closed_loop_singular_value_ratio = ratio;
     build(config);
     auto estimator = std::make_shared<ScriptedJEstimator>(lever_arm);
     sup().attach_estimator(estimator);
-    EXPECT_EQ(sup().start_tip_move(request_to(lateral(0.003, 0.0), TipLaw::kClosedLoop)), CommandStatus::kAccepted);
+    EXPECT_EQ(sup().start_tip_move(request_to(lateral(0.003, 0.0), law)), CommandStatus::kAccepted);
     session->run(200);
     EXPECT_EQ(sup().move_result().outcome, MoveOutcome::kActive);
     estimator->set_next(Eigen::Vector3d(-0.25, 1.0, -z_lever_arm).asDiagonal());
@@ -320,10 +321,12 @@ TEST_F(TipControl, AMoveUnderWayGoesOnWhileJStaysAboveTheHysteresisAndStopsBelow
     return sup().move_result().outcome;
   };
   const double threshold = TargetingConfig{}.min_singular_value;
-  EXPECT_DOUBLE_EQ(TargetingConfig{}.move_singular_value_ratio, 0.8);
+  EXPECT_DOUBLE_EQ(TargetingConfig{}.closed_loop_singular_value_ratio, 0.8);
   EXPECT_EQ(outcome_after(0.8, 0.9 * threshold), MoveOutcome::kActive);
   EXPECT_EQ(outcome_after(0.8, 0.7 * threshold), MoveOutcome::kIllConditioned);
   EXPECT_EQ(outcome_after(1.0, 0.9 * threshold), MoveOutcome::kIllConditioned);
+  EXPECT_EQ(outcome_after(0.8, 1.1 * threshold, TipLaw::kOpenLoop), MoveOutcome::kActive);
+  EXPECT_EQ(outcome_after(0.8, 0.9 * threshold, TipLaw::kOpenLoop), MoveOutcome::kIllConditioned);
   // A NaN J is no J: it ends the move whatever the ratio.
   EXPECT_EQ(outcome_after(0.8, kNaN), MoveOutcome::kIllConditioned);
   // The start still needs the threshold itself.

@@ -79,9 +79,9 @@ def test_rigid_probe_model_refuses_bad_input():
 @pytest.mark.parametrize("field, value, name", [
     ("max_wrist_travel_m", math.nan, "max_wrist_travel_m"),
     ("max_wrist_travel_m", 0.0, "max_wrist_travel_m"),
-    ("move_singular_value_ratio", 0.0, "move_singular_value_ratio"),
-    ("move_singular_value_ratio", 1.5, "move_singular_value_ratio"),
-    ("move_singular_value_ratio", math.nan, "move_singular_value_ratio"),
+    ("closed_loop_singular_value_ratio", 0.0, "closed_loop_singular_value_ratio"),
+    ("closed_loop_singular_value_ratio", 1.5, "closed_loop_singular_value_ratio"),
+    ("closed_loop_singular_value_ratio", math.nan, "closed_loop_singular_value_ratio"),
     ("amplitude_m", 0.003, "identification.amplitude_m"),  # more than 2 mm
     ("amplitude_m", -1e-3, "identification.amplitude_m"),
     ("max_speed_m_s", math.inf, "identification.max_speed_m_s"),
@@ -111,11 +111,11 @@ def test_conditions_turn_each_feature_off_and_round_trip_their_flags():
     assert not config.targeting.identification.enabled
     assert config.targeting.open_loop_model == fw.OpenLoopModel.LINEAR
     assert not config.targeting.tissue_feedforward
-    assert config.targeting.move_singular_value_ratio == 1.0
+    assert config.targeting.closed_loop_singular_value_ratio == 1.0
     shipped = Conditions().controller_config()
     assert shipped.targeting.identification.enabled and shipped.targeting.tissue_feedforward
     assert shipped.targeting.open_loop_model == fw.OpenLoopModel.RIGID_PROBE
-    assert shipped.targeting.move_singular_value_ratio == fw.TargetingConfig().move_singular_value_ratio == 0.8
+    assert shipped.targeting.closed_loop_singular_value_ratio == fw.TargetingConfig().closed_loop_singular_value_ratio == 0.8
 
 
 # ---------------------------------------------------------------- on random patients

@@ -91,11 +91,12 @@ struct TargetingConfig {
   IdentificationConfig identification;
   /// J with a singular value below this is refused (a move does not start).
   double min_singular_value = 0.05;
-  /// A move under way stops ILL_CONDITIONED only below this fraction of
-  /// min_singular_value (hysteresis: J re-estimated at the threshold does not
-  /// end a move half-way; the inverse stays clamped at min_singular_value).
-  /// 1: no hysteresis.
-  double move_singular_value_ratio = 0.8;
+  /// A closed-loop move under way stops ILL_CONDITIONED only below this
+  /// fraction of min_singular_value (hysteresis: J re-estimated at the
+  /// threshold does not end a move half-way; the inverse stays clamped at
+  /// min_singular_value). The open loop, which trusts J alone, stops at
+  /// min_singular_value itself. 1: no hysteresis.
+  double closed_loop_singular_value_ratio = 0.8;
   /// The estimator runs every this many ticks (10 ms at 1 kHz, as the paper).
   int estimator_decimation = 10;
   /// An estimator whose last this-many calls all failed (REJECTED or REVERTED:

@@ -27,8 +27,8 @@ struct TargetingJacobian {
   Eigen::Matrix3d O_J_inverse = Eigen::Matrix3d::Identity();
   /// The smallest singular value of J is at least min_singular_value: a move may start.
   bool invertible = true;
-  /// J's smallest singular value (NaN: not finite). An active move goes on
-  /// while it stays >= move_singular_value_ratio * min_singular_value.
+  /// J's smallest singular value (NaN: not finite). A closed-loop move goes
+  /// on while it stays >= closed_loop_singular_value_ratio * min_singular_value.
   double smallest_singular_value = 0.0;
   /// Incremented at every refresh (the open loop re-solves its goal then only).
   std::uint64_t version = 0;

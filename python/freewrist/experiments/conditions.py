@@ -14,7 +14,7 @@ Flags (every study command takes them): ``--no-breathing``, ``--no-creep``, ``--
 friction), ``--no-explore`` (no FREE sweep before the moves), ``--no-identification`` (no
 identification motion before a refusal), ``--linear-open-loop`` (the paper's Eq. 4 instead of the
 rigid-probe open loop), ``--no-feedforward`` (the closed loop without the tissue motion's
-feed-forward), ``--no-move-hysteresis`` (a move under way stops at the refusal threshold itself),
+feed-forward), ``--no-move-hysteresis`` (a closed-loop move under way stops at the refusal threshold itself),
 ``--min-singular-value X`` (the refusal
 threshold of J), ``--estimator-param NAME=VALUE`` (repeatable, e.g. ``alpha=0.05``: on top of the
 paper's parameters).
@@ -45,7 +45,7 @@ class Conditions:
     identification: bool = True     # the identification motion before a move J would refuse
     rigid_open_loop: bool = True    # the open loop's rigid-probe model (off: the paper's Eq. 4)
     feedforward: bool = True        # the closed loop's feed-forward of the tissue's motion
-    move_hysteresis: bool = True    # a move under way goes on down to move_singular_value_ratio x the threshold
+    move_hysteresis: bool = True    # a closed-loop move goes on down to closed_loop_singular_value_ratio x the threshold
     min_singular_value: float | None = None  # None: ControllerConfig's default
     estimator_params: tuple = field(default_factory=tuple)  # ((name, value), ...) on top of the paper's
 
@@ -97,7 +97,7 @@ class Conditions:
         if not self.feedforward:
             targeting.tissue_feedforward = False
         if not self.move_hysteresis:
-            targeting.move_singular_value_ratio = 1.0
+            targeting.closed_loop_singular_value_ratio = 1.0
         config.targeting = targeting
         return config
 
@@ -164,8 +164,8 @@ def add_arguments(parser) -> None:
     g.add_argument("--no-feedforward", action="store_true",
                    help="the closed loop without the feed-forward of the tissue's motion")
     g.add_argument("--no-move-hysteresis", action="store_true",
-                   help="a move under way stops ILL_CONDITIONED at the refusal threshold itself "
-                        "(targeting.move_singular_value_ratio = 1)")
+                   help="a closed-loop move under way stops ILL_CONDITIONED at the refusal threshold itself "
+                        "(targeting.closed_loop_singular_value_ratio = 1)")
     g.add_argument("--min-singular-value", type=float_in(0.0, 1e3, lo_open=True), help="J's refusal threshold (default: the controller's)")
     g.add_argument("--estimator-param", action="append", default=[], metavar="NAME=VALUE",
                    help="an estimator parameter on top of the paper's (repeatable), e.g. alpha=0.05")
