@@ -86,6 +86,8 @@ def test_reachability_is_the_simulators_truth_not_the_estimators():
         reach = targeting.reachability(rig, T + rig.frame.vector_to_base([0.002, 0.0, 0.0]))
         assert reach.reachable and reach.reasons == []
         assert reach.true_min_singular_value == pytest.approx(0.25, abs=2e-3)
+        threshold = fw.ControllerConfig().targeting.min_singular_value
+        assert reach.true_singular_margin == pytest.approx(reach.true_min_singular_value / threshold)
         assert reach.true_wrist_step_m == pytest.approx(0.008, rel=2e-3)
         np.testing.assert_allclose(reach.true_J, np.diag([-0.25, 1.0, -0.25]), atol=3e-3)
 
@@ -143,8 +145,9 @@ def test_abort_causes_are_told_apart(outcome, goal, cause):
     assert targeting._abort_cause(rig, result) == cause
 
 
-def _row(outcome, reachable=True, error=1.0, cause="", within=False):
+def _row(outcome, reachable=True, error=1.0, cause="", within=False, margin=2.0):
     return {"target": 1, "outcome": outcome, "reachable": reachable, "unreachable_reasons": [] if reachable else ["X"],
+            "true_singular_margin": margin,
             "cause": cause, "error_3d_mm": error, "error_3d_true_mm": error, "error_mm": error, "accuracy": 0.9,
             "duration_s": 1.0, "hold_error_max_mm": error, "tissue_error_max_mm": error, "time_to_half_mm_s": 1.0,
             "within_half_mm": within, "fallback_ticks": 0}
@@ -161,6 +164,14 @@ def test_the_summary_counts_every_move_once_and_takes_errors_over_done_moves_onl
     assert s["refused_reachable"] == 1 and s["refusal_rate_reachable"] == pytest.approx(1 / 5)
     assert s["within_half_mm_reachable"] == 1 and s["within_rate_reachable"] == pytest.approx(1 / 5)
     assert s["error_3d_mm_median"] == pytest.approx(2.0) and s["error_3d_mm_max"] == pytest.approx(3.0)
+    # Away from the edge: only reachable moves with a true margin >= WELL_CONDITIONED_MARGIN (1.5).
+    assert targeting.WELL_CONDITIONED_MARGIN == 1.5
+    edge = [_row("ARRIVED", within=True, margin=1.1), _row("ABORTED", cause="ILL_CONDITIONED", margin=1.02),
+            _row("ARRIVED", within=True, margin=1.5), _row("TIMEOUT", margin=3.0),
+            _row("ARRIVED", reachable=False, within=True, margin=0.5), _row("ARRIVED", within=True, margin=float("nan"))]
+    s = targeting.summarize_moves(edge)
+    assert (s["well_conditioned_reachable"], s["within_half_mm_well_conditioned"]) == (2, 1)
+    assert (s["reachable"], s["within_half_mm_reachable"]) == (5, 3)
 
 
 # ---------------------------------------------------------------- truth of the tissue's own motion

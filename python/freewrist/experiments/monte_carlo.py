@@ -52,8 +52,9 @@ from . import conditions as conditions_module
 from . import population as population_module
 from .conditions import BASELINE, Conditions
 from ..cli_args import int_in, seed as seed_arg
-from .targeting import (DEFAULT_ESTIMATOR, DONE, _nominal_J, accounting_cells, estimator_names, make_rig, move,
-                        paper_estimator, return_to_centre, square_targets, summarize_moves)
+from .targeting import (DEFAULT_ESTIMATOR, DONE, WELL_CONDITIONED_MARGIN, _nominal_J, accounting_cells,
+                        estimator_names, make_rig, move, paper_estimator, return_to_centre, square_targets,
+                        summarize_moves)
 
 BASE_SCENARIO = "vagina"
 # vagina: the scenario randomised per patient (the sweep's population "scenario" on scenario vagina).
@@ -339,16 +340,22 @@ def monte_carlo_markdown(mc: dict) -> str:
                       f"`{command_line(mc)}`. Within 0.5 mm: arrived, and the simulator's exact tip stayed within"
                       f" 0.5 mm of the target over the {HOLD_S:g} s hold window; hold errors are the maximum over"
                       " that window, over done moves; tissue-attached: the same tip against a target moving with"
-                      " the organ's breathing.", "",
+                      f" the organ's breathing; true J ≥ {WELL_CONDITIONED_MARGIN:g}x: the reachable targets whose"
+                      f" true J's smallest singular value is at least {WELL_CONDITIONED_MARGIN:g} times the refusal"
+                      " threshold (away from the edge of reachable).", "",
                       "| estimator | moves | reachable | done | aborted (why) | refused (why) | refused / reachable |"
                       " identification motions (then done) |"
-                      " within 0.5 mm / reachable | hold max error median (mm) | p95 (mm) |"
+                      f" within 0.5 mm / reachable | within 0.5 mm, true J ≥ {WELL_CONDITIONED_MARGIN:g}x |"
+                      " hold max error median (mm) | p95 (mm) |"
                       " tissue-attached max median (mm) | p95 (mm) |",
-                      "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
             for name, s in summary.items():
                 within = (f"{s['within_half_mm_reachable']}/{s['reachable']} ({100 * s['within_rate_reachable']:.0f} %)"
                           if s["reachable"] else "–")
-                lines.append(f"| {name} | {accounting_cells(s)} | {_identified(s)} | {within} |"
+                n_well = s.get("well_conditioned_reachable", 0)
+                within_well = (f"{s['within_half_mm_well_conditioned']}/{n_well}"
+                               f" ({100 * s['within_half_mm_well_conditioned'] / n_well:.0f} %)" if n_well else "–")
+                lines.append(f"| {name} | {accounting_cells(s)} | {_identified(s)} | {within} | {within_well} |"
                              f" {_f(s['hold_error_max_mm_median'])} |"
                              f" {_f(s['hold_error_max_mm_p95'])} | {_f(s['tissue_error_max_mm_median'])} |"
                              f" {_f(s['tissue_error_max_mm_p95'])} |")

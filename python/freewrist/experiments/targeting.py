@@ -219,6 +219,7 @@ class Reachability:
     true_wrist_step_m: float
     workspace_check: str
     true_J: np.ndarray       # insertion frame of the rig
+    true_singular_margin: float = float("nan")  # true_min_singular_value / the refusal threshold (1: the edge)
 
 
 def true_state(rig: TargetingRig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -255,7 +256,8 @@ def reachability(rig: TargetingRig, O_T_target) -> Reachability:
         step = math.inf
     if not step <= max_step:
         reasons.append("WRIST_STEP_TOO_LARGE")
-    return Reachability(not reasons, reasons, float(singular[-1]), step, check.name, I_J)
+    return Reachability(not reasons, reasons, float(singular[-1]), step, check.name, I_J,
+                        float(singular[-1]) / threshold)
 
 
 def organ_motion(scenario: scenarios.Scenario):
@@ -305,6 +307,7 @@ class MoveRecord:
     reachable: bool = True
     unreachable_reasons: list = field(default_factory=list)
     true_min_singular_value: float = float("nan")
+    true_singular_margin: float = float("nan")  # true_min_singular_value / the refusal threshold (1: the edge)
     true_wrist_step_mm: float = float("nan")
     workspace_check: str = ""
     error_3d_true_mm: float = float("nan")    # |T_true_end - T_target| (the simulator's exact tip)
@@ -405,6 +408,7 @@ def _run_move(rig: TargetingRig, offset, law, index: int, tolerance, timeout: fl
     reach = reachability(rig, target)
     common = dict(J_start=J_start.tolist(), reachable=reach.reachable, unreachable_reasons=list(reach.reasons),
                   true_min_singular_value=reach.true_min_singular_value,
+                  true_singular_margin=reach.true_singular_margin,
                   true_wrist_step_mm=reach.true_wrist_step_m * 1e3, workspace_check=reach.workspace_check,
                   t_start_s=float(rig.session.time))
     common["target_frame"] = target_frame.name
@@ -495,12 +499,17 @@ def _quantiles(values, prefix: str) -> dict:
             f"{prefix}_max": float(v.max())}
 
 
+WELL_CONDITIONED_MARGIN = 1.5  # true J's smallest singular value / the refusal threshold
+
+
 def summarize_moves(records) -> dict:
     """The accounting of a set of moves (MoveRecords or their dicts).
 
     Counts: moves; reachable / unreachable (by reason); done (ARRIVED or TIMEOUT); aborted and refused
     (by cause); refused among the reachable moves and that rate; within 0.5 mm (closed loop: ARRIVED and
-    held within 0.5 mm of the base-frame target over the hold window) among the reachable. Errors over
+    held within 0.5 mm of the base-frame target over the hold window) among the reachable, and among the
+    reachable whose true J is away from the refusal threshold (true_singular_margin >=
+    WELL_CONDITIONED_MARGIN). Errors over
     done moves only: 3-D (measured and true), lateral, accuracy, hold and tissue-attached errors.
     """
     rows = _rows(records)
@@ -512,6 +521,10 @@ def summarize_moves(records) -> dict:
 
     refused_reachable = sum(1 for r in reachable if r["outcome"] == "REFUSED")
     within_reachable = sum(1 for r in reachable if r.get("within_half_mm"))
+    # Away from the edge of reachable: the true J's smallest singular value at least
+    # WELL_CONDITIONED_MARGIN x the refusal threshold (where an estimate's error decides less).
+    well_conditioned = [r for r in reachable if r.get("true_singular_margin", math.nan) >= WELL_CONDITIONED_MARGIN]
+    within_well_conditioned = sum(1 for r in well_conditioned if r.get("within_half_mm"))
     summary = {
         "moves": len(rows), "reachable": len(reachable), "unreachable": len(rows) - len(reachable),
         "unreachable_reasons": dict(sorted(collections.Counter(x for r in rows for x in r["unreachable_reasons"]).items())),
@@ -527,6 +540,8 @@ def summarize_moves(records) -> dict:
         "within_half_mm": sum(1 for r in rows if r.get("within_half_mm")),
         "within_half_mm_reachable": within_reachable,
         "within_rate_reachable": within_reachable / len(reachable) if reachable else float("nan"),
+        "well_conditioned_reachable": len(well_conditioned),
+        "within_half_mm_well_conditioned": within_well_conditioned,
         "fallback_moves": sum(1 for r in rows if r.get("fallback_ticks", 0) > 0),
         # the identification motion: how often it was needed, and how often the move was then made
         "identified": sum(1 for r in rows if r.get("identified")),
