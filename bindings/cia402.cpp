@@ -255,7 +255,7 @@ reads a file. drives and wrist are copied out and in as lists.)doc")
             if (v.size() != c.wrist.size()) throw py::value_error("wrist: expected 3 entries");
             for (std::size_t i = 0; i < v.size(); ++i) c.wrist[i] = v[i];
           })
-      .def_property_readonly("sync_period", &Cia402Config::sync_period_s)
+      .def_property_readonly("sync_period_s", &Cia402Config::sync_period_s)
       .def("wrist_phase", &Cia402Config::wrist_phase, py::arg("wrist"),
            "The staggering phase (0 .. n-1) of wrist joint (0..2)'s TPDO; its SYNC start value is phase + 1.")
       .def("sync_counter_overflow", &Cia402Config::sync_counter_overflow,

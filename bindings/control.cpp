@@ -75,17 +75,17 @@ depth range from the apex) and the tip's mobility around its rest position
                                                     tip_mobility_radius);
           },
           py::arg("W"), py::arg("T"), py::arg("wrist_to_apex"), py::arg("tip_mobility_radius"))
-      .def_readwrite("half_angle", &TargetingWorkspace::half_angle_rad)
-      .def_readwrite("min_depth", &TargetingWorkspace::min_depth_m)
-      .def_readwrite("max_depth", &TargetingWorkspace::max_depth_m)
-      .def_readwrite("tip_mobility_radius", &TargetingWorkspace::tip_mobility_radius_m)
+      .def_readwrite("half_angle_rad", &TargetingWorkspace::half_angle_rad)
+      .def_readwrite("min_depth_m", &TargetingWorkspace::min_depth_m)
+      .def_readwrite("max_depth_m", &TargetingWorkspace::max_depth_m)
+      .def_readwrite("tip_mobility_radius_m", &TargetingWorkspace::tip_mobility_radius_m)
       .def("validate", &TargetingWorkspace::validate)
       .def(
           "check", [](const TargetingWorkspace& w, const py::object& T) { return w.check(as_vector3(T, "T")); },
           py::arg("T"));
-  vector3_property(workspace, "apex", &TargetingWorkspace::O_apex, "Cone apex (insertion point), m.");
-  vector3_property(workspace, "axis", &TargetingWorkspace::O_axis, "Cone axis, unit, into the patient.");
-  vector3_property(workspace, "tip_rest", &TargetingWorkspace::O_tip_rest, "Centre of the tip's mobility, m.");
+  vector3_property(workspace, "O_apex", &TargetingWorkspace::O_apex, "Cone apex (insertion point), m.");
+  vector3_property(workspace, "O_axis", &TargetingWorkspace::O_axis, "Cone axis, unit, into the patient.");
+  vector3_property(workspace, "O_tip_rest", &TargetingWorkspace::O_tip_rest, "Centre of the tip's mobility, m.");
 
   py::class_<MoveResult>(m, "MoveResult", "The result of a tip move (base frame, SI units).")
       .def_readonly("outcome", &MoveResult::outcome)
@@ -122,8 +122,8 @@ depth range from the apex) and the tip's mobility around its rest position
       .def(py::init<>())
       .def_readwrite("closed_loop", &TargetingConfig::closed_loop)
       .def_readwrite("tip_setpoint", &TargetingConfig::tip_setpoint)
-      .def_readwrite("dwell", &TargetingConfig::dwell_s)
-      .def_readwrite("max_wrist_step", &TargetingConfig::max_wrist_step_m)
+      .def_readwrite("dwell_s", &TargetingConfig::dwell_s)
+      .def_readwrite("max_wrist_step_m", &TargetingConfig::max_wrist_step_m)
       .def_readwrite("min_singular_value", &TargetingConfig::min_singular_value)
       .def_readwrite("closed_loop_singular_value_ratio", &TargetingConfig::closed_loop_singular_value_ratio,
                      "A closed-loop move under way stops ILL_CONDITIONED only below this fraction of "
@@ -140,13 +140,13 @@ depth range from the apex) and the tip's mobility around its rest position
           "The fixed model targeting falls back to when the estimator is stale (insertion frame).");
   py::class_<MonitorConfig>(m, "MonitorConfig", "What the supervisor watches on every tick (each a latched FAULT).")
       .def(py::init<>())
-      .def_readwrite("encoder_jump_margin", &MonitorConfig::encoder_jump_margin_rad)
-      .def_readwrite("following_error_limit", &MonitorConfig::following_error_limit_m)
+      .def_readwrite("encoder_jump_margin_rad", &MonitorConfig::encoder_jump_margin_rad)
+      .def_readwrite("following_error_limit_m", &MonitorConfig::following_error_limit_m)
       .def_readwrite("velocity_limit_scale", &MonitorConfig::velocity_limit_scale)
-      .def_readwrite("velocity_mismatch_limit", &MonitorConfig::velocity_mismatch_limit_rad_s)
+      .def_readwrite("velocity_mismatch_limit_rad_s", &MonitorConfig::velocity_mismatch_limit_rad_s)
       .def_readwrite("velocity_mismatch_ticks", &MonitorConfig::velocity_mismatch_ticks)
       .def_readwrite("brake_engage_timeout_ticks", &MonitorConfig::brake_engage_timeout_ticks)
-      .def_readwrite("brake_wait_damping", &MonitorConfig::brake_wait_damping_nm_s_rad);
+      .def_readwrite("brake_wait_damping_nm_s_rad", &MonitorConfig::brake_wait_damping_nm_s_rad);
   py::class_<WatchdogConfig>(m, "WatchdogConfig", "The tick watchdog (periods, fraction of a period, count).")
       .def(py::init<>())
       .def_readwrite("max_tick_interval_periods", &WatchdogConfig::max_tick_interval_periods)
@@ -157,20 +157,20 @@ depth range from the apex) and the tip's mobility around its rest position
   py::class_<WristImpedanceGains>(m, "WristImpedanceGains",
                                   "Impedance at W: f = k_p e + k_i int(e) - k_d v_W (N/m, N/(m s), N s/m).")
       .def(py::init<>())
-      .def_readwrite("stiffness", &WristImpedanceGains::stiffness_n_m)
-      .def_readwrite("integral_gain", &WristImpedanceGains::integral_gain_n_m_s)
-      .def_readwrite("damping", &WristImpedanceGains::damping_n_s_m)
-      .def_readwrite("integral_force_limit", &WristImpedanceGains::integral_force_limit_n);
+      .def_readwrite("stiffness_n_m", &WristImpedanceGains::stiffness_n_m)
+      .def_readwrite("integral_gain_n_m_s", &WristImpedanceGains::integral_gain_n_m_s)
+      .def_readwrite("damping_n_s_m", &WristImpedanceGains::damping_n_s_m)
+      .def_readwrite("integral_force_limit_n", &WristImpedanceGains::integral_force_limit_n);
   py::class_<SetpointLimits>(m, "SetpointLimits", "Speed (m/s) and acceleration (m/s^2) bounds of W's set-point.")
       .def(py::init<>())
-      .def_readwrite("max_speed", &SetpointLimits::max_speed_m_s)
-      .def_readwrite("max_acceleration", &SetpointLimits::max_acceleration_m_s2);
+      .def_readwrite("max_speed_m_s", &SetpointLimits::max_speed_m_s)
+      .def_readwrite("max_acceleration_m_s2", &SetpointLimits::max_acceleration_m_s2);
   py::class_<ControllerConfig> config(m, "ControllerConfig", "Gains and limits of the 1 kHz torque loop.");
   config.def(py::init<>())
       .def("validate", &ControllerConfig::validate)
-      .def_readwrite("period", &ControllerConfig::period_s)
+      .def_readwrite("period_s", &ControllerConfig::period_s)
       .def_readwrite("impedance", &ControllerConfig::impedance)
-      .def_readwrite("free_damping", &ControllerConfig::free_damping_n_s_m)
+      .def_readwrite("free_damping_n_s_m", &ControllerConfig::free_damping_n_s_m)
       .def_readwrite("velocity_filter_cutoff_hz", &ControllerConfig::velocity_filter_cutoff_hz)
       .def_readwrite("torque_limit_scale", &ControllerConfig::torque_limit_scale)
       .def_readwrite("adjustment", &ControllerConfig::adjustment)
@@ -178,7 +178,7 @@ depth range from the apex) and the tip's mobility around its rest position
       .def_readwrite("watchdog", &ControllerConfig::watchdog)
       .def_readwrite("monitor", &ControllerConfig::monitor)
       .def_readwrite("flight_recorder_ticks", &ControllerConfig::flight_recorder_ticks);
-  vector3_property(config, "torque_rate_limit", &ControllerConfig::torque_rate_limit_nm_s,
+  vector3_property(config, "torque_rate_limit_nm_s", &ControllerConfig::torque_rate_limit_nm_s,
                    "Per-joint torque rate limit, N m/s.");
 
   py::class_<TickRecord>(m, "TickRecord", "What one tick saw and did (base frame).")

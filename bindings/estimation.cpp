@@ -136,7 +136,7 @@ What one update did with its sample.
 UPDATED: the sample was used (FixedEstimator: accepted, J constant).
 SKIPPED: too little information (|dW| < r_eps, or no excitation): J unchanged
   (time updates such as the Kalman prediction or the leak still run).
-REJECTED: non-finite input or a step beyond limits.max_step: never entered the state.
+REJECTED: non-finite input or a step beyond limits.max_step_m: never entered the state.
 REVERTED: the update would have made J non-finite, ill-conditioned or too
   large: the last good J (and covariance) is kept.
 PRIMED: first absolute sample of a sequence, stored only.
@@ -158,24 +158,24 @@ max_condition: a candidate J whose Frobenius condition number
   ||J||_F ||J^-1||_F exceeds it is refused (REVERTED); default 1e3
   (kappa_2 <= kappa_F <= 3 kappa_2).
 max_norm: a candidate with ||J||_F above it is refused; default 1e3.
-max_step: |dW| or |dT| above it (metres per sample) is a glitch: REJECTED; default 0.1.)doc")
-      .def(py::init([](double max_condition, double max_norm, double max_step) {
+max_step_m: |dW| or |dT| above it (metres per sample) is a glitch: REJECTED; default 0.1.)doc")
+      .def(py::init([](double max_condition, double max_norm, double max_step_m) {
              EstimatorLimits l;
              l.max_condition = max_condition;
              l.max_norm = max_norm;
-             l.max_step_m = max_step;
+             l.max_step_m = max_step_m;
              l.validate("EstimatorLimits");
              return l;
            }),
            py::arg("max_condition") = EstimatorLimits{}.max_condition, py::arg("max_norm") = EstimatorLimits{}.max_norm,
-           py::arg("max_step") = EstimatorLimits{}.max_step_m)
+           py::arg("max_step_m") = EstimatorLimits{}.max_step_m)
       .def_readonly("max_condition", &EstimatorLimits::max_condition)
       .def_readonly("max_norm", &EstimatorLimits::max_norm)
-      .def_readonly("max_step", &EstimatorLimits::max_step_m)
+      .def_readonly("max_step_m", &EstimatorLimits::max_step_m)
       .def("__repr__", [](const EstimatorLimits& l) {
         std::ostringstream os;
         os << "EstimatorLimits(max_condition=" << l.max_condition << ", max_norm=" << l.max_norm
-           << ", max_step=" << l.max_step_m << ")";
+           << ", max_step_m=" << l.max_step_m << ")";
         return os.str();
       });
 

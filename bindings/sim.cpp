@@ -45,9 +45,9 @@ void bind_sim(py::module_& m) {
 
   py::class_<HandGrip>(m, "HandGrip", "The clinician's grip on the probe handle: spring (N/m), damper (N s/m), force bound (N).")
       .def(py::init<>())
-      .def_readwrite("stiffness", &HandGrip::stiffness_n_m)
-      .def_readwrite("damping", &HandGrip::damping_n_s_m)
-      .def_readwrite("max_force", &HandGrip::max_force_n)
+      .def_readwrite("stiffness_n_m", &HandGrip::stiffness_n_m)
+      .def_readwrite("damping_n_s_m", &HandGrip::damping_n_s_m)
+      .def_readwrite("max_force_n", &HandGrip::max_force_n)
       .def_readwrite("release_at_end", &HandGrip::release_at_end, "Let go once the path is over.");
   py::class_<HandGuidedEnvironment, WristEnvironment, std::shared_ptr<HandGuidedEnvironment>>(m, "HandGuidedEnvironment",
                                                                                               R"doc(
@@ -83,7 +83,7 @@ controller's), integration step, friction, brakes, encoders.)doc");
   config.def(py::init<>())
       .def("validate", &SimBackendConfig::validate)
       .def_readwrite("plant_model", &SimBackendConfig::plant_model)
-      .def_readwrite("physics_step", &SimBackendConfig::physics_step_s)
+      .def_readwrite("physics_step_s", &SimBackendConfig::physics_step_s)
       .def_readwrite("max_read_interval_s", &SimBackendConfig::max_read_interval_s,
                      "Longest interval one read() integrates (s); a read further ahead fails.")
       .def_readwrite("joint_stop_stiffness_nm_rad", &SimBackendConfig::joint_stop_stiffness_nm_rad,
@@ -92,12 +92,12 @@ controller's), integration step, friction, brakes, encoders.)doc");
       .def_readwrite("quantize_encoders", &SimBackendConfig::quantize_encoders)
       .def_readwrite("encoder_noise_std_counts", &SimBackendConfig::encoder_noise_std_counts)
       .def_readwrite("noise_seed", &SimBackendConfig::noise_seed);
-  vector3_property(config, "viscous_friction", &SimBackendConfig::viscous_friction_nm_s_rad, "Per joint, N m s/rad.");
-  vector3_property(config, "coulomb_friction", &SimBackendConfig::coulomb_friction_nm, "Per joint, N m.");
-  vector3_property(config, "brake_holding_torque", &SimBackendConfig::brake_holding_torque_nm, "Per joint, N m.");
+  vector3_property(config, "viscous_friction_nm_s_rad", &SimBackendConfig::viscous_friction_nm_s_rad, "Per joint, N m s/rad.");
+  vector3_property(config, "coulomb_friction_nm", &SimBackendConfig::coulomb_friction_nm, "Per joint, N m.");
+  vector3_property(config, "brake_holding_torque_nm", &SimBackendConfig::brake_holding_torque_nm, "Per joint, N m.");
   config.def_property(
-      "initial_joints", [](const SimBackendConfig& c) { return Vector6d(c.initial_joints_rad); },
-      [](SimBackendConfig& c, const py::object& v) { c.initial_joints_rad = as_vector6(v, "initial_joints"); },
+      "initial_joints_rad", [](const SimBackendConfig& c) { return Vector6d(c.initial_joints_rad); },
+      [](SimBackendConfig& c, const py::object& v) { c.initial_joints_rad = as_vector6(v, "initial_joints_rad"); },
       "q1..q6 at the start, rad.");
 
   py::class_<SimBackend, JointBackend>(m, "SimBackend", "The simulated Apollo behind the JointBackend interface.")

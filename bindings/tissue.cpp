@@ -154,7 +154,7 @@ E = 1/2 q + q^2/(4 c) + barrier, q = delta' K delta, c = lambda_max(K) * stiffen
   law.def(py::init([](const py::object& stiffness, double stiffening_length, double barrier_radius,
                       double barrier_stiffness, const py::object& barrier_axis) {
             SpringLawConfig c;
-            c.stiffness_n_m = as_matrix3(stiffness, "stiffness");
+            c.stiffness_n_m = as_matrix3(stiffness, "stiffness_n_m");
             c.stiffening_length_m = stiffening_length;
             c.barrier_radius_m = barrier_radius;
             c.barrier_stiffness_n_m = barrier_stiffness;
@@ -162,15 +162,15 @@ E = 1/2 q + q^2/(4 c) + barrier, q = delta' K delta, c = lambda_max(K) * stiffen
             c.validate("SpringLawConfig");
             return c;
           }),
-          py::arg("stiffness"), py::arg("stiffening_length") = 0.0, py::arg("barrier_radius") = 0.0,
-          py::arg("barrier_stiffness") = 0.0, py::arg("barrier_axis") = Eigen::Vector3d::Zero().eval())
+          py::arg("stiffness_n_m"), py::arg("stiffening_length_m") = 0.0, py::arg("barrier_radius_m") = 0.0,
+          py::arg("barrier_stiffness_n_m") = 0.0, py::arg("barrier_axis") = Eigen::Vector3d::Zero().eval())
       .def_property(
-          "stiffness", [](const SpringLawConfig& c) { return Eigen::Matrix3d(c.stiffness_n_m); },
-          [](SpringLawConfig& c, const py::object& v) { c.stiffness_n_m = as_matrix3(v, "stiffness"); },
+          "stiffness_n_m", [](const SpringLawConfig& c) { return Eigen::Matrix3d(c.stiffness_n_m); },
+          [](SpringLawConfig& c, const py::object& v) { c.stiffness_n_m = as_matrix3(v, "stiffness_n_m"); },
           "K, 3x3 symmetric PSD, N/m, base frame.")
-      .def_readwrite("stiffening_length", &SpringLawConfig::stiffening_length_m)
-      .def_readwrite("barrier_radius", &SpringLawConfig::barrier_radius_m)
-      .def_readwrite("barrier_stiffness", &SpringLawConfig::barrier_stiffness_n_m);
+      .def_readwrite("stiffening_length_m", &SpringLawConfig::stiffening_length_m)
+      .def_readwrite("barrier_radius_m", &SpringLawConfig::barrier_radius_m)
+      .def_readwrite("barrier_stiffness_n_m", &SpringLawConfig::barrier_stiffness_n_m);
   vector3_property(law, "barrier_axis", &SpringLawConfig::barrier_axis, "Deflection along it is not limited.");
 
   py::class_<CreepConfig> creep(m, "CreepConfig", R"doc(
@@ -186,11 +186,11 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
              c.validate("CreepConfig");
              return c;
            }),
-           py::arg("time_constant") = 0.0, py::arg("fraction") = 0.0,
-           py::arg("max_drift") = std::numeric_limits<double>::infinity())
-      .def_readwrite("time_constant", &CreepConfig::time_constant_s)
+           py::arg("time_constant_s") = 0.0, py::arg("fraction") = 0.0,
+           py::arg("max_drift_m") = std::numeric_limits<double>::infinity())
+      .def_readwrite("time_constant_s", &CreepConfig::time_constant_s)
       .def_readwrite("fraction", &CreepConfig::fraction)
-      .def_readwrite("max_drift", &CreepConfig::max_drift_m)
+      .def_readwrite("max_drift_m", &CreepConfig::max_drift_m)
       .def_property_readonly("enabled", &CreepConfig::enabled);
 
   py::class_<AnchorMotionConfig> motion(m, "AnchorMotion",
@@ -198,32 +198,32 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
   motion
       .def(py::init([](const py::object& amplitude, double frequency, double phase) {
              AnchorMotionConfig c;
-             c.amplitude_m = as_vector3(amplitude, "amplitude");
+             c.amplitude_m = as_vector3(amplitude, "amplitude_m");
              c.frequency_hz = frequency;
              c.phase_rad = phase;
              c.validate("AnchorMotion");
              return c;
            }),
-           py::arg("amplitude") = Eigen::Vector3d::Zero().eval(), py::arg("frequency") = 0.0, py::arg("phase") = 0.0)
-      .def_readwrite("frequency", &AnchorMotionConfig::frequency_hz)
-      .def_readwrite("phase", &AnchorMotionConfig::phase_rad)
+           py::arg("amplitude_m") = Eigen::Vector3d::Zero().eval(), py::arg("frequency_hz") = 0.0, py::arg("phase_rad") = 0.0)
+      .def_readwrite("frequency_hz", &AnchorMotionConfig::frequency_hz)
+      .def_readwrite("phase_rad", &AnchorMotionConfig::phase_rad)
       .def("offset", &motion_offset, py::arg("t"), "The offset at time t (base frame, m).");
-  vector3_property(motion, "amplitude", &AnchorMotionConfig::amplitude_m, "m, base frame.");
+  vector3_property(motion, "amplitude_m", &AnchorMotionConfig::amplitude_m, "m, base frame.");
 
   py::class_<AnchorConfig> anchor(m, "AnchorConfig", "A rest point with its creep and physiological motion.");
   anchor
       .def(py::init([](const py::object& rest_point, const CreepConfig& c, const AnchorMotionConfig& mo) {
              AnchorConfig a;
-             a.rest_point_m = as_vector3(rest_point, "rest_point");
+             a.rest_point_m = as_vector3(rest_point, "rest_point_m");
              a.creep = c;
              a.motion = mo;
              a.validate("AnchorConfig");
              return a;
            }),
-           py::arg("rest_point"), py::arg("creep") = CreepConfig(), py::arg("motion") = AnchorMotionConfig())
+           py::arg("rest_point_m"), py::arg("creep") = CreepConfig(), py::arg("motion") = AnchorMotionConfig())
       .def_readwrite("creep", &AnchorConfig::creep)
       .def_readwrite("motion", &AnchorConfig::motion);
-  vector3_property(anchor, "rest_point", &AnchorConfig::rest_point_m, "m, base frame.");
+  vector3_property(anchor, "rest_point_m", &AnchorConfig::rest_point_m, "m, base frame.");
 
   py::class_<RingConfig>(m, "RingConfig", "An elastic orifice / canal-wall ring acting on the closest shaft point.")
       .def(py::init([](const std::string& name, const AnchorConfig& a, const SpringLawConfig& l, double end_fade) {
@@ -234,10 +234,10 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
              c.end_fade_m = end_fade;
              return c;
            }),
-           py::arg("name"), py::arg("anchor"), py::arg("law"), py::arg("end_fade") = 0.005,
-           "end_fade: the contact fades out within this distance of W or of the tip (m, > 0).")
+           py::arg("name"), py::arg("anchor"), py::arg("law"), py::arg("end_fade_m") = 0.005,
+           "end_fade_m: the contact fades out within this distance of W or of the tip (m, > 0).")
       .def_readwrite("name", &RingConfig::name)
-      .def_readwrite("end_fade", &RingConfig::end_fade_m)
+      .def_readwrite("end_fade_m", &RingConfig::end_fade_m)
       .def_readwrite("anchor", &RingConfig::anchor)
       .def_readwrite("law", &RingConfig::law);
 
@@ -250,16 +250,16 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
              c.anchor = a;
              c.law = l;
              c.at_tip = arc_length.is_none();
-             if (!c.at_tip) c.arc_length_m = cast_argument<double>(arc_length, "arc_length", "a number or None");
+             if (!c.at_tip) c.arc_length_m = cast_argument<double>(arc_length, "arc_length_m", "a number or None");
              return c;
            }),
-           py::arg("name"), py::arg("anchor"), py::arg("law"), py::arg("arc_length") = py::none(),
-           "arc_length: None = at the tip (s = L).")
+           py::arg("name"), py::arg("anchor"), py::arg("law"), py::arg("arc_length_m") = py::none(),
+           "arc_length_m: None = at the tip (s = L).")
       .def_readwrite("name", &PointContactConfig::name)
       .def_readwrite("anchor", &PointContactConfig::anchor)
       .def_readwrite("law", &PointContactConfig::law)
       .def_readwrite("at_tip", &PointContactConfig::at_tip)
-      .def_readwrite("arc_length", &PointContactConfig::arc_length_m);
+      .def_readwrite("arc_length_m", &PointContactConfig::arc_length_m);
 
   py::class_<ProbeWeightConfig> weight(m, "ProbeWeightConfig", R"doc(
 The moment of the probe's weight about W: E = -m g . (s_c u). Its constant
@@ -270,19 +270,19 @@ at W). ProbeWeightConfig.of(model) takes the robot model's probe.)doc");
              ProbeWeightConfig c;
              c.mass_kg = mass;
              c.com_distance_m = com_distance;
-             c.gravity_m_s2 = as_vector3(gravity, "gravity");
+             c.gravity_m_s2 = as_vector3(gravity, "gravity_m_s2");
              c.name = name;
              c.validate("ProbeWeightConfig");
              return c;
            }),
-           py::arg("mass"), py::arg("com_distance"), py::arg("gravity") = Eigen::Vector3d(0.0, 0.0, -9.81),
+           py::arg("mass_kg"), py::arg("com_distance_m"), py::arg("gravity_m_s2") = Eigen::Vector3d(0.0, 0.0, -9.81),
            py::arg("name") = "probe_weight")
       .def_static("of", &ProbeWeightConfig::of, py::arg("model"),
                   "The weight of model.probe (its mass, its centre of mass along the probe) under model.gravity.")
-      .def_readwrite("mass", &ProbeWeightConfig::mass_kg)
-      .def_readwrite("com_distance", &ProbeWeightConfig::com_distance_m)
+      .def_readwrite("mass_kg", &ProbeWeightConfig::mass_kg)
+      .def_readwrite("com_distance_m", &ProbeWeightConfig::com_distance_m)
       .def_readwrite("name", &ProbeWeightConfig::name);
-  vector3_property(weight, "gravity", &ProbeWeightConfig::gravity_m_s2, "m/s^2, base frame.");
+  vector3_property(weight, "gravity_m_s2", &ProbeWeightConfig::gravity_m_s2, "m/s^2, base frame.");
 
   py::class_<ShaftFrictionConfig>(m, "ShaftFrictionConfig", R"doc(
 Coulomb friction along the shaft (elasto-plastic: a stick spring saturating at
@@ -295,26 +295,26 @@ F_c = coulomb + normal_coefficient * sum of contact normal forces).)doc")
              c.validate("ShaftFrictionConfig");
              return c;
            }),
-           py::arg("coulomb") = 0.0, py::arg("normal_coefficient") = 0.0, py::arg("stick_stiffness") = 1e4)
-      .def_readwrite("coulomb", &ShaftFrictionConfig::coulomb_n)
+           py::arg("coulomb_n") = 0.0, py::arg("normal_coefficient") = 0.0, py::arg("stick_stiffness_n_m") = 1e4)
+      .def_readwrite("coulomb_n", &ShaftFrictionConfig::coulomb_n)
       .def_readwrite("normal_coefficient", &ShaftFrictionConfig::normal_coefficient)
-      .def_readwrite("stick_stiffness", &ShaftFrictionConfig::stick_stiffness_n_m)
+      .def_readwrite("stick_stiffness_n_m", &ShaftFrictionConfig::stick_stiffness_n_m)
       .def_property_readonly("enabled", &ShaftFrictionConfig::enabled);
 
   py::class_<TrocarConfig> trocar(m, "TrocarConfig", "A rigid trocar: a hard fulcrum (the exact lever arm).");
   trocar
       .def(py::init([](const py::object& fulcrum, const AnchorMotionConfig& mo, const std::string& name) {
              TrocarConfig c;
-             c.fulcrum_m = as_vector3(fulcrum, "fulcrum");
+             c.fulcrum_m = as_vector3(fulcrum, "fulcrum_m");
              c.motion = mo;
              c.name = name;
              c.validate("TrocarConfig");
              return c;
            }),
-           py::arg("fulcrum"), py::arg("motion") = AnchorMotionConfig(), py::arg("name") = "trocar")
+           py::arg("fulcrum_m"), py::arg("motion") = AnchorMotionConfig(), py::arg("name") = "trocar")
       .def_readwrite("motion", &TrocarConfig::motion)
       .def_readwrite("name", &TrocarConfig::name);
-  vector3_property(trocar, "fulcrum", &TrocarConfig::fulcrum_m, "m, base frame.");
+  vector3_property(trocar, "fulcrum_m", &TrocarConfig::fulcrum_m, "m, base frame.");
 
   py::class_<TissueSolverConfig>(m, "TissueSolverConfig",
                                  "Newton on the sphere: tolerance on the moment about W (N m), iterations, step.")
@@ -326,10 +326,10 @@ F_c = coulomb + normal_coefficient * sum of contact normal forces).)doc")
              c.validate("TissueSolverConfig");
              return c;
            }),
-           py::arg("tolerance") = 1e-10, py::arg("max_iterations") = 50, py::arg("max_step") = 0.3)
-      .def_readwrite("tolerance", &TissueSolverConfig::tolerance_nm)
+           py::arg("tolerance_nm") = 1e-10, py::arg("max_iterations") = 50, py::arg("max_step_rad") = 0.3)
+      .def_readwrite("tolerance_nm", &TissueSolverConfig::tolerance_nm)
       .def_readwrite("max_iterations", &TissueSolverConfig::max_iterations)
-      .def_readwrite("max_step", &TissueSolverConfig::max_step_rad);
+      .def_readwrite("max_step_rad", &TissueSolverConfig::max_step_rad);
 
   py::class_<TissueEnvironmentConfig>(m, "TissueEnvironmentConfig")
       .def(py::init([](double probe_length, const TissueSolverConfig& solver, const ShaftFrictionConfig& friction) {
@@ -340,9 +340,9 @@ F_c = coulomb + normal_coefficient * sum of contact normal forces).)doc")
              c.validate();
              return c;
            }),
-           py::arg("probe_length") = 0.25, py::arg("solver") = TissueSolverConfig(),
+           py::arg("probe_length_m") = 0.25, py::arg("solver") = TissueSolverConfig(),
            py::arg("friction") = ShaftFrictionConfig())
-      .def_readwrite("probe_length", &TissueEnvironmentConfig::probe_length_m)
+      .def_readwrite("probe_length_m", &TissueEnvironmentConfig::probe_length_m)
       .def_readwrite("solver", &TissueEnvironmentConfig::solver)
       .def_readwrite("friction", &TissueEnvironmentConfig::friction);
 

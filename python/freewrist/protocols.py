@@ -126,11 +126,11 @@ def hand_guided(environment, path: PlannedPath, backend_config, settle_s: float,
     the ticks (1 kHz) the whole of it lasts.
     """
     kinematics = core.Kinematics(backend_config.plant_model)
-    q0 = backend_config.initial_joints
+    q0 = backend_config.initial_joints_rad
     frame = core.InsertionFrame.from_probe_axis(kinematics.probe_axis(q0), origin=kinematics.wrist_position(q0))
     O_path = np.asarray(frame.point_to_base(path.I_points))
     hand = core.HandGuidedEnvironment(environment, O_path, settle_s, path.period_s, grip or core.HandGrip())
-    return hand, int(round((settle_s + path.duration_s + settle_s) / core.ControllerConfig().period))
+    return hand, int(round((settle_s + path.duration_s + settle_s) / core.ControllerConfig().period_s))
 
 
 def record(environment, path: PlannedPath, seed: int = 0, settle_s: float = 0.5,

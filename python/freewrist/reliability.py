@@ -202,7 +202,7 @@ def _derated_evidence(run: Run) -> tuple:
     # ...and the drive, asked for twice that limit, delivers the limit (one physics step, brakes on).
     ask = 2.0 * DERATED_TORQUE_NM
     write = b.write(run.session.time, np.array([0.0, ask, 0.0]))
-    status, state = b.read(run.session.time + core.SimBackendConfig().physics_step)
+    status, state = b.read(run.session.time + core.SimBackendConfig().physics_step_s)
     delivered = float(state.tau_active[1]) if status == core.HalStatus.OK else float("nan")
     ok = (write == core.HalStatus.OK and asked > DERATED_TORQUE_NM + 0.1
           and abs(delivered - DERATED_TORQUE_NM) <= 1e-9)

@@ -100,7 +100,7 @@ def closed_loop_matrix(inertia, plant_damping, tissue_stiffness, gains: core.Wri
     phi = _expm(augmented * period)
     Ad, Bd = phi[: 2 * n, : 2 * n], phi[: 2 * n, 2 * n:]
 
-    kp, ki, kd = (gain_scale * gains.stiffness, gain_scale * gains.integral_gain, gain_scale * gains.damping)
+    kp, ki, kd = (gain_scale * gains.stiffness_n_m, gain_scale * gains.integral_gain_n_m_s, gain_scale * gains.damping_n_s_m)
     alpha = 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * period)
     T = period
     I3, Z3 = np.eye(n), np.zeros((n, n))
@@ -148,9 +148,9 @@ def locked_loop_margins(model: core.ApolloModel | None = None, config: core.Cont
     config = config or core.ControllerConfig()
     q_active = core.nominal_active_joints() if q_active is None else np.asarray(q_active, float)
     if viscous_friction is None:
-        viscous_friction = core.SimBackendConfig().viscous_friction
+        viscous_friction = core.SimBackendConfig().viscous_friction_nm_s_rad
     inertia, plant_damping = cartesian_plant(model, q_active, viscous_friction)
-    period, cutoff, gains = config.period, config.velocity_filter_cutoff_hz, config.impedance
+    period, cutoff, gains = config.period_s, config.velocity_filter_cutoff_hz, config.impedance
 
     def loop(stiffness: float, scale: float = 1.0) -> LoopAnalysis:
         return analyse(closed_loop_matrix(inertia, plant_damping, stiffness, gains, period, cutoff, scale), period)

@@ -294,7 +294,7 @@ def run_api_case(fw, rng: np.random.Generator, tmp: Path) -> tuple[str, str]:
             return "accepted", f"log_rate {rate}"
         if kind == "reset_joints":
             b = fw.SimBackend()
-            q = np.array(fw.SimBackendConfig().initial_joints)
+            q = np.array(fw.SimBackendConfig().initial_joints_rad)
             q[int(rng.integers(6))] = hostile_float(rng)
             b.reset(q)
             if not np.isfinite(b.true_q_active).all():

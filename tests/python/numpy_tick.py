@@ -34,9 +34,9 @@ class NumpyLockedTick:
         self.payload = model.passive_mass_kg
         self.gravity = np.array(model.gravity)
         self.tau_max = np.array(model.joint_torque_max[:3]) * config.torque_limit_scale
-        self.rate_max = np.array(config.torque_rate_limit)
+        self.rate_max = np.array(config.torque_rate_limit_nm_s)
         g = config.impedance
-        self.kp, self.ki, self.kd, self.i_lim = g.stiffness, g.integral_gain, g.damping, g.integral_force_limit
+        self.kp, self.ki, self.kd, self.i_lim = g.stiffness_n_m, g.integral_gain_n_m_s, g.damping_n_s_m, g.integral_force_limit_n
         self.cutoff = 2.0 * np.pi * config.velocity_filter_cutoff_hz
         self.q_prev = np.array(q_initial, float)
         self.v_filtered = np.zeros(3)

@@ -87,7 +87,7 @@ def test_locked_and_free_through_canopen_match_simbackend_within_the_quantizatio
     assert 5e-3 < error.max() < 20e-3
     assert error[-1000:].max() < 1e-4
     assert np.all(a.status != int(fw.TickStatus.FAULT))
-    bound = 2.0 * _force_bound(can.backend.config) / fw.ControllerConfig().impedance.stiffness
+    bound = 2.0 * _force_bound(can.backend.config) / fw.ControllerConfig().impedance.stiffness_n_m
     assert np.linalg.norm(a.O_W_true - b.O_W_true, axis=1).max() < bound
 
     free = fw.Cia402SimSession()

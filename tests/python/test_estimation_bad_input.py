@@ -161,7 +161,7 @@ def test_bad_J0_is_a_clear_error_at_construction(name, J0):
         (lambda: fw.TissueMotionConfig(max_tissue_speed_m_s=-1.0), "TissueMotionConfig.max_tissue_speed_m_s"),
         (lambda: fw.TissueMotionConfig(frequency_memory_s=float("inf")), "TissueMotionConfig.frequency_memory_s"),
         (lambda: fw.EstimatorLimits(max_condition=1.0), "EstimatorLimits.max_condition"),
-        (lambda: fw.EstimatorLimits(max_step=0.0), "EstimatorLimits.max_step_m"),
+        (lambda: fw.EstimatorLimits(max_step_m=0.0), "EstimatorLimits.max_step_m"),
         (lambda: fw.EstimatorLimits(max_norm=float("nan")), "EstimatorLimits.max_norm"),
     ],
 )

@@ -174,7 +174,7 @@ def test_sim_backend_reset_resets_the_environment():
     b.activate()
     for k in range(100):
         b.read(k * 1e-3)
-    b.reset(fw.SimBackendConfig().initial_joints)
+    b.reset(fw.SimBackendConfig().initial_joints_rad)
     assert element.resets == after_construction + 1
     b.set_environment(env)
     assert element.resets == after_construction + 2
@@ -419,7 +419,7 @@ def test_check_toml_text_names_line_and_column():
     (2, -3.0, "REJECTED_JOINT_OUT_OF_RANGE"), (0, 1e308, "BACKEND_ERROR"), (1, -1e308, "BACKEND_ERROR")])
 def test_enable_refuses_a_joint_reading_outside_its_range(joint, q, expected):
     backend = fw.SimBackend()
-    joints = np.array(fw.SimBackendConfig().initial_joints)
+    joints = np.array(fw.SimBackendConfig().initial_joints_rad)
     joints[joint] = q
     backend.reset(joints)
     supervisor = fw.Supervisor(backend, fw.ApolloModel(), fw.ControllerConfig())
@@ -429,7 +429,7 @@ def test_enable_refuses_a_joint_reading_outside_its_range(joint, q, expected):
     assert supervisor.tick(0.001) == fw.TickStatus.DISABLED
     np.testing.assert_array_equal(backend.applied_torque, np.zeros(3))
     if expected == "REJECTED_JOINT_OUT_OF_RANGE":  # the same plant, trusted readings: enabled
-        joints[joint] = fw.SimBackendConfig().initial_joints[joint]
+        joints[joint] = fw.SimBackendConfig().initial_joints_rad[joint]
         backend.reset(joints)
         assert supervisor.enable(0.002) == fw.CommandStatus.ACCEPTED
 

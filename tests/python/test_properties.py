@@ -163,7 +163,7 @@ def test_estimators_state_stays_sane_on_hostile_samples(samples):
     UPDATED; a REJECTED sample never entered the state (the run without it gives the same Js)."""
     seen = set()
     for estimator in make_estimators():
-        assert estimator.r_eps == R_EPS and estimator.limits.max_step == MAX_STEP
+        assert estimator.r_eps == R_EPS and estimator.limits.max_step_m == MAX_STEP
         J0 = np.array(estimator.J)
         history, statuses = [], []
         for k, (dW, dT) in enumerate(samples):

@@ -48,7 +48,7 @@ def test_physical_outcomes(outcomes):
     assert 0.5 < outcomes["encoder stuck"].wrist_motion_mm < 5.0  # moving sideways until the mismatch latches
     assert 10.0 < outcomes["torque saturating"].wrist_motion_mm < 45.0  # the sag: following error limit 40 mm
     assert 5.0 < outcomes["violent shove"].wrist_motion_mm < 40.0
-    assert fw.ControllerConfig().monitor.following_error_limit * 1e3 < 45.0  # the sag bound leaves it room
+    assert fw.ControllerConfig().monitor.following_error_limit_m * 1e3 < 45.0  # the sag bound leaves it room
     # Everywhere else the brakes end engaged.
     for name, o in outcomes.items():
         if name != "brake fails to engage":

@@ -24,9 +24,9 @@ def test_a_partial_file_keeps_the_defaults_and_round_trips(tmp_path):
     path = tmp_path / "gains.toml"
     path.write_text("[impedance]\nstiffness_n_m = 250.0\n[watchdog]\nmax_consecutive_overruns = 9\n")
     config = fw.ControllerConfig.from_file(str(path))
-    assert config.impedance.stiffness == 250.0
+    assert config.impedance.stiffness_n_m == 250.0
     assert config.watchdog.max_consecutive_overruns == 9
-    assert config.impedance.damping == fw.ControllerConfig().impedance.damping
+    assert config.impedance.damping_n_s_m == fw.ControllerConfig().impedance.damping_n_s_m
     again = fw.ControllerConfig.from_toml(config.to_toml(), "round trip", require_every_field=True)
     assert again.to_toml() == config.to_toml()
 
@@ -81,7 +81,7 @@ def test_build_from_a_modified_dict_and_the_normalised_data():
     assert s.data["frame"]["wrist_to_origin_m"] == 0.21
     assert list(s.elements) == ["introitus", "mid_canal", "cervix", "probe_weight"]
     ws = s.workspace()
-    assert ws.tip_mobility_radius == pytest.approx(0.01)
+    assert ws.tip_mobility_radius_m == pytest.approx(0.01)
     # The same text through the file loader gives the same environment.
     text = scenarios.to_toml(raw)
     again = fw.load_scenario_text(text, "text")

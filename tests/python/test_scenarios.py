@@ -55,11 +55,11 @@ def test_elements_are_named_and_placed_in_the_patient_frame():
     np.testing.assert_allclose(s.elements["introitus"].rest_point, s.frame.origin, atol=1e-15)
     np.testing.assert_allclose(s.elements["cervix"].rest_point, s.frame.point_to_base([0, 0.05, 0]), atol=1e-15)
     # Anisotropy of the introitus: 900 N/m left-right, 300 antero-posterior, turned by 20 deg.
-    K = s.elements["introitus"].config.law.stiffness
+    K = s.elements["introitus"].config.law.stiffness_n_m
     K_P = s.frame.R_OP.T @ K @ s.frame.R_OP
     assert np.linalg.eigvalsh(K_P) == pytest.approx([0.0, 300.0, 900.0])
     cervix = s.elements["cervix"].config
-    assert cervix.law.barrier_radius == 0.01
+    assert cervix.law.barrier_radius_m == 0.01
     np.testing.assert_allclose(cervix.law.barrier_axis, s.nominal_axis)
     assert cervix.at_tip
     assert s.data["friction"]["coulomb_n"] == 0.3

@@ -10,7 +10,7 @@ from freewrist import stability
 def linear_plant_config():
     """The simulated plant without its nonlinear parts (Coulomb friction, quantization)."""
     cfg = fw.SimBackendConfig()
-    cfg.coulomb_friction = [0.0, 0.0, 0.0]
+    cfg.coulomb_friction_nm = [0.0, 0.0, 0.0]
     cfg.quantize_encoders = False
     return cfg
 
@@ -38,8 +38,8 @@ def test_default_gains_stable_over_the_tissue_range_with_margin():
 
 def test_pi_without_enough_damping_is_found_unstable():
     config = fw.ControllerConfig()
-    config.impedance.damping = 0.5      # Routh: k_d k_p = 150 < m k_i = 0.86 * 5000
-    config.impedance.integral_gain = 5000.0
+    config.impedance.damping_n_s_m = 0.5      # Routh: k_d k_p = 150 < m k_i = 0.86 * 5000
+    config.impedance.integral_gain_n_m_s = 5000.0
     margins = stability.locked_loop_margins(config=config, viscous_friction=[0.0, 0.0, 0.0])
     assert not margins.stable
 
@@ -48,7 +48,7 @@ def test_analysis_predicts_the_simulated_decay_time():
     # The slowest pole at 2000 N/m is the integral working against the tissue
     # (tau ~ (k_p + K) / k_i); the C++ simulation of the same loop decays at that rate.
     cfg = linear_plant_config()
-    predicted = stability.locked_loop_margins(viscous_friction=cfg.viscous_friction, stiffness_range=(2000.0, 2000.0),
+    predicted = stability.locked_loop_margins(viscous_friction=cfg.viscous_friction_nm_s_rad, stiffness_range=(2000.0, 2000.0),
                                               samples=1).slowest.slowest_time_constant_s
     trajectory, error = locked_against_spring(fw.ControllerConfig(), 2000.0)
     t = trajectory.t - trajectory.t[0]
@@ -59,10 +59,10 @@ def test_analysis_predicts_the_simulated_decay_time():
 
 def test_simulation_of_an_unstable_design_diverges():
     config = fw.ControllerConfig()
-    config.impedance.damping = 0.5
-    config.impedance.integral_gain = 5000.0
-    config.impedance.integral_force_limit = 50.0
-    margins = stability.locked_loop_margins(config=config, viscous_friction=linear_plant_config().viscous_friction,
+    config.impedance.damping_n_s_m = 0.5
+    config.impedance.integral_gain_n_m_s = 5000.0
+    config.impedance.integral_force_limit_n = 50.0
+    margins = stability.locked_loop_margins(config=config, viscous_friction=linear_plant_config().viscous_friction_nm_s_rad,
                                             stiffness_range=(0.0, 0.0), samples=1)
     assert not margins.stable
     _, error = locked_against_spring(config, 0.0, push_ticks=10, push_n=1.0, ticks=3000)

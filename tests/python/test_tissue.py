@@ -305,7 +305,7 @@ def test_under_creep_the_centre_of_rotation_moves_and_remembers_the_history(name
         W, axes = sweep(s.environment, s, there_and_back=True)
         assert np.linalg.norm(W[-1] - s.nominal_wrist) < 1e-12  # back where W started
         moved[creep] = np.linalg.norm(icr_at(s, W[-1], axes[-1]) - before)
-        drift[creep] = max(np.linalg.norm(e.creep_point - e.config.anchor.rest_point) for e in contacts)
+        drift[creep] = max(np.linalg.norm(e.creep_point - e.config.anchor.rest_point_m) for e in contacts)
     assert moved[False] < 1e-6          # quasi-static elasticity has no memory
     assert drift[False] == 0.0
     assert moved[True] > 0.3e-3         # creep: the rest points followed the probe

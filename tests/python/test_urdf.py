@@ -148,13 +148,13 @@ def test_one_mass_model_the_passive_gravity_is_the_tissues_probe_weight():
     for model in [fw.ApolloModel(), randomised_model(rng)]:
         kin = fw.Kinematics(model)
         weight = fw.ProbeWeightConfig.of(model)
-        assert weight.mass == model.probe.mass_kg
-        assert weight.com_distance == pytest.approx(model.probe_center_of_mass_distance_m, abs=1e-15)
-        np.testing.assert_array_equal(weight.gravity, model.gravity)
+        assert weight.mass_kg == model.probe.mass_kg
+        assert weight.com_distance_m == pytest.approx(model.probe_center_of_mass_distance_m, abs=1e-15)
+        np.testing.assert_array_equal(weight.gravity_m_s2, model.gravity)
         g = np.asarray(model.gravity)
 
         def energy(q):
-            return -weight.mass * g @ (weight.com_distance * kin.probe_axis(q))
+            return -weight.mass_kg * g @ (weight.com_distance_m * kin.probe_axis(q))
 
         for _ in range(20):
             q = rng.uniform(-2.5, 2.5, 6)
@@ -166,8 +166,8 @@ def test_one_mass_model_the_passive_gravity_is_the_tissues_probe_weight():
                 numeric = (energy(q + dq) - energy(q - dq)) / (2 * h)
                 assert tau[j] == pytest.approx(numeric, abs=1e-8)
             W = kin.wrist_position(q)
-            c = W + weight.com_distance * kin.probe_axis(q)
-            moment = np.cross(c - W, -weight.mass * g)
+            c = W + weight.com_distance_m * kin.probe_axis(q)
+            moment = np.cross(c - W, -weight.mass_kg * g)
             for j in range(3):
                 frame = kin.frame(j + 1, q)
                 expected = kin.gravity_torque(q)[j] + frame[:3, 2] @ moment

@@ -135,7 +135,7 @@ def closed_loop_config(hold_s: float = HOLD_S) -> core.ControllerConfig:
     the measured tip has stayed within tolerance for hold_s."""
     config = core.ControllerConfig()
     targeting_config = config.targeting
-    setattr(targeting_config, "dwell_s" if hasattr(targeting_config, "dwell_s") else "dwell", float(hold_s))
+    targeting_config.dwell_s = float(hold_s)
     config.targeting = targeting_config
     return config
 

@@ -203,12 +203,6 @@ def return_to_centre(rig: TargetingRig, settle_s: float = 1.0, timeout_s: float 
 
 # ------------------------------------------------------------------ truth
 
-def _targeting_limit(config, name: str, legacy: str) -> float:
-    targeting_config = config.targeting
-    return float(getattr(targeting_config, name) if hasattr(targeting_config, name) else
-                 getattr(targeting_config, legacy))
-
-
 @dataclass
 class Reachability:
     """Whether a target can be reached, from the simulator's truth at the start of the move."""
@@ -238,8 +232,8 @@ def reachability(rig: TargetingRig, O_T_target) -> Reachability:
     threshold (TargetingConfig.min_singular_value), and the true wrist step |J_true^-1 (T_d - T)| within
     max_wrist_step_m: what a perfect estimator would be allowed to do."""
     config = rig.config or rig.session.supervisor.config
-    threshold = _targeting_limit(config, "min_singular_value", "min_singular_value")
-    max_step = _targeting_limit(config, "max_wrist_step_m", "max_wrist_step")
+    threshold = float(config.targeting.min_singular_value)
+    max_step = float(config.targeting.max_wrist_step_m)
     _, O_T, I_J = true_state(rig)
     O_target = np.asarray(O_T_target, float)
     check = rig.scenario.workspace().check(O_target)
@@ -345,7 +339,7 @@ def _abort_cause(rig: TargetingRig, result) -> str:
     if name == "WRIST_TRAVEL_LIMIT":
         return "WRIST_TRAVEL"
     if name == "ILL_CONDITIONED":
-        max_step = _targeting_limit(rig.config or rig.session.supervisor.config, "max_wrist_step_m", "max_wrist_step")
+        max_step = float((rig.config or rig.session.supervisor.config).targeting.max_wrist_step_m)
         # The same outcome ends a move whose W goal left the travel bound: told apart by the last goal.
         if not np.linalg.norm(np.asarray(result.W_goal) - np.asarray(result.W_start)) <= max_step:
             return "WRIST_TRAVEL"
@@ -440,7 +434,7 @@ def _run_move(rig: TargetingRig, offset, law, index: int, tolerance, timeout: fl
     error = float(np.linalg.norm(I_offset[lateral] - achieved[lateral]))
     # Hold errors from the simulator's exact tip over the last hold_s of the move.
     if hold_s is None:
-        hold_s = _targeting_limit(rig.config or supervisor.config, "dwell_s", "dwell")
+        hold_s = float((rig.config or supervisor.config).targeting.dwell_s)
     O_T_true = np.asarray(trajectory.O_T_true)
     hold = hold_errors(np.asarray(trajectory.t), O_T_true, target, organ_motion(rig.scenario), float(result.t_start),
                        hold_s)
