@@ -71,12 +71,13 @@ thread-safe: one Kinematics per thread.
           py::arg("q"), "Unit probe axis W -> T (3,) from q1..q6.")
       .def(
           "frame",
-          [](Kinematics& k, int index, const py::object& q) {
+          [](Kinematics& k, const py::object& q, int index) {
             if (index < 0 || index > kNumJoints + 1)
               throw py::value_error("frame: index must be 0..7 (7 is the probe tip frame)");
-            return Eigen::Matrix4d(k.frame_in_base(index, as_vector6(q, "q")).matrix());
+            return Eigen::Matrix4d(k.frame_in_base(as_vector6(q, "q"), index).matrix());
           },
-          py::arg("index"), py::arg("q"), "4x4 pose of frame index (0..6; 7 = probe tip) in the base frame.")
+          py::arg("q"), py::arg("index"),
+          "4x4 pose of frame index (0..6; 7 = probe tip) in the base frame, from q1..q6 (q first, as every method).")
       .def(
           "wrist_jacobian",
           [](Kinematics& k, const py::handle& q) { return to_array(k.wrist_jacobian(active_part(q, "q"))); },

@@ -120,11 +120,11 @@ def _transforms(kinematics, q, t_ns) -> dict:
                            "translation": _vec(relative[:3, 3]), "rotation": _quaternion(relative[:3, :3])})
 
     for i in range(1, 7):
-        pose = np.asarray(kinematics.frame(i, q))
+        pose = np.asarray(kinematics.frame(q, i))
         add("base_link" if i == 1 else f"link{i - 1}", f"link{i}", np.linalg.solve(parent_pose, pose))
         parent_pose = pose
     add("link6", "probe", np.eye(4))
-    add("probe", "probe_tip", np.linalg.solve(parent_pose, np.asarray(kinematics.frame(7, q))))
+    add("probe", "probe_tip", np.linalg.solve(parent_pose, np.asarray(kinematics.frame(q, 7))))
     return {"transforms": transforms}
 
 

@@ -63,7 +63,7 @@ def robot_points(kinematics, q) -> np.ndarray:
     """Base, the origins of frames 1-3 (the arm) and W: the arm's polyline."""
     points = [np.zeros(3)]
     for i in (1, 2, 3, 4):
-        points.append(np.asarray(kinematics.frame(i, q))[:3, 3])
+        points.append(np.asarray(kinematics.frame(q, i))[:3, 3])
     return np.array(points)
 
 

@@ -224,7 +224,7 @@ Eigen::Vector3d Kinematics::probe_axis(const Vector6d& q) {
   return (O_T - O_W_).normalized();
 }
 
-Eigen::Isometry3d Kinematics::frame_in_base(int frame_index, const Vector6d& q) {
+Eigen::Isometry3d Kinematics::frame_in_base(const Vector6d& q, int frame_index) {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   if (frame_index <= 0 || frame_index > kNumJoints + 1) return pose;
   full_frames(q, std::min(frame_index, kNumJoints));

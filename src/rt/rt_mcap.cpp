@@ -301,13 +301,13 @@ void RtMcapLog::write(const RtLogRecord& record) {
       j.raw(",\"rotation\":").quat(Eigen::Quaterniond(relative.linear())).raw("}");
     };
     for (int i = 1; i <= kNumJoints; ++i) {
-      const Eigen::Isometry3d frame = kinematics_.frame_in_base(i, q);
+      const Eigen::Isometry3d frame = kinematics_.frame_in_base(q, i);
       const std::string parent_name = i == 1 ? "base_link" : "link" + std::to_string(i - 1);
       transform(parent_name.c_str(), "link" + std::to_string(i), parent.inverse() * frame);
       parent = frame;
     }
     transform("link6", "probe", Eigen::Isometry3d::Identity());
-    transform("probe", "probe_tip", parent.inverse() * kinematics_.frame_in_base(kNumJoints + 1, q));
+    transform("probe", "probe_tip", parent.inverse() * kinematics_.frame_in_base(q, kNumJoints + 1));
     j.raw("]}");
     writer_->write_message(channels_[2], t, buffer_);
   }

@@ -65,7 +65,7 @@ TEST_F(KinematicsTest, FramesMatchIndependentModifiedDh) {
     const Vector6d q = random_joints(rng);
     const auto ref = reference_frames(model, q);
     for (int i = 1; i <= 6; ++i) {
-      const Eigen::Matrix4d ours = kin.frame_in_base(i, q).matrix();
+      const Eigen::Matrix4d ours = kin.frame_in_base(q, i).matrix();
       EXPECT_LT((ours - ref[i]).cwiseAbs().maxCoeff(), 1e-14) << "frame " << i;
     }
     const Eigen::Vector3d W_ref = ref[4].block<3, 1>(0, 3);
@@ -75,7 +75,7 @@ TEST_F(KinematicsTest, FramesMatchIndependentModifiedDh) {
     const Eigen::Vector4d tip_h = ref[6] * model.probe_tip_in_frame6_m.homogeneous();
     EXPECT_LT((kin.tip_position(q) - tip_h.head<3>()).norm(), 1e-14);
     EXPECT_LT((kin.probe_axis(q) - ref[6].block<3, 1>(0, 2)).norm(), 1e-13);
-    EXPECT_LT((kin.frame_in_base(7, q).translation() - tip_h.head<3>()).norm(), 1e-14);
+    EXPECT_LT((kin.frame_in_base(q, 7).translation() - tip_h.head<3>()).norm(), 1e-14);
   }
 }
 

@@ -72,7 +72,7 @@ TEST_P(DynamicsAgainstKdl, EveryQuantityMatchesKdlsSolvers) {
     EXPECT_LT((kin.tip_position(q) - to_eigen(frame.p)).norm(), 1e-15);
     for (int i = 1; i <= 7; ++i) {
       ref.full_fk.JntToCart(q_full, frame, i);
-      const Eigen::Isometry3d ours = kin.frame_in_base(i, q);
+      const Eigen::Isometry3d ours = kin.frame_in_base(q, i);
       EXPECT_LT((ours.translation() - to_eigen(frame.p)).norm(), 1e-15) << "frame " << i;
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) EXPECT_NEAR(ours.linear()(r, c), frame.M(r, c), 1e-15) << "frame " << i;

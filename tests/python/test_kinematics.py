@@ -45,12 +45,19 @@ def test_design_table_and_wrist_at_zero(model, kin):
     np.testing.assert_allclose(kin.wrist_position(np.zeros(3)), [0.25, 0.0, -0.30], atol=1e-15)
 
 
+def test_frame_takes_q_first_as_every_method(kin):
+    q = np.linspace(0.1, 0.6, 6)
+    np.testing.assert_allclose(kin.frame(q=q, index=4)[:3, 3], kin.wrist_position(q), atol=1e-14)
+    with pytest.raises(TypeError):
+        kin.frame(4, q)  # the old order is refused, not misread
+
+
 def test_matches_independent_dh(model, kin):
     rng = np.random.default_rng(1)
     for q in rng.uniform(-np.pi, np.pi, size=(200, 6)):
         frames = reference_frames(model.dh, q)
         for i in range(1, 7):
-            np.testing.assert_allclose(kin.frame(i, q), frames[i], atol=1e-13)
+            np.testing.assert_allclose(kin.frame(q, i), frames[i], atol=1e-13)
         np.testing.assert_allclose(kin.wrist_position(q), frames[4][:3, 3], atol=1e-14)
         np.testing.assert_allclose(kin.wrist_position(q[:3]), frames[4][:3, 3], atol=1e-14)
         tip = frames[6] @ np.append(model.probe_tip_in_frame6, 1.0)
@@ -136,7 +143,7 @@ def test_passive_angles_round_trip(kin):
 
 def test_unreachable_axis_is_reported(kin):
     qa = fw.nominal_active_joints()
-    z4 = kin.frame(4, np.concatenate([qa, np.zeros(3)]))[:3, 2]
+    z4 = kin.frame(np.concatenate([qa, np.zeros(3)]), 4)[:3, 2]
     angles, status = kin.passive_angles_for_axis(qa, z4)
     assert status == fw.WristIkStatus.UNREACHABLE
     reached = kin.probe_axis(np.concatenate([qa, angles]))

@@ -134,7 +134,7 @@ def test_pinocchio_on_the_urdf_agrees_with_ours_to_1e_12(variant):
         }
         for i in range(1, 8):  # every frame (7: the probe tip frame)
             name = f"link{i}" if i <= 6 else "probe_tip"
-            pairs[f"frame {i}"] = (ours.frame(i, q), ref.chain_data.oMf[ref.chain.getFrameId(name)].homogeneous)
+            pairs[f"frame {i}"] = (ours.frame(q, i), ref.chain_data.oMf[ref.chain.getFrameId(name)].homogeneous)
         for key, (a, b) in pairs.items():
             worst[key] = max(worst.get(key, 0.0), float(np.max(np.abs(np.asarray(a) - np.asarray(b)))))
     assert max(worst.values()) < 1e-12, worst
@@ -169,7 +169,7 @@ def test_one_mass_model_the_passive_gravity_is_the_tissues_probe_weight():
             c = W + weight.com_distance_m * kin.probe_axis(q)
             moment = np.cross(c - W, -weight.mass_kg * g)
             for j in range(3):
-                frame = kin.frame(j + 1, q)
+                frame = kin.frame(q, j + 1)
                 expected = kin.gravity_torque(q)[j] + frame[:3, 2] @ moment
                 assert tau[j] == pytest.approx(expected, abs=1e-12)
 

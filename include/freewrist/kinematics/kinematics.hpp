@@ -79,7 +79,7 @@ class Kinematics {
   Eigen::Vector3d probe_axis(const Vector6d& q);
   /// Pose of frame i (0 = base .. 6) in the base frame; i = 7 is the probe tip
   /// frame (frame 6 translated to T). Out-of-range i returns the identity.
-  Eigen::Isometry3d frame_in_base(int frame_index, const Vector6d& q);
+  Eigen::Isometry3d frame_in_base(const Vector6d& q, int frame_index);
   /// Rotation base -> frame 4 at q4 = 0: its z axis is the q4 axis (z4).
   Eigen::Matrix3d wrist_base_rotation(const Eigen::Vector3d& q_active);
 
