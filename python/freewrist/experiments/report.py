@@ -255,9 +255,11 @@ def monte_carlo_explanation(mc: dict, mc_ablation: list) -> str:
             text += (f" The effect that costs the closed loop most is the one whose removal helps most: {label}"
                      f" ({100 * gains[label]:+.0f} points).")
         if truth and truth[0]["summary"]["within_rate_reachable"] < TARGET_WITHIN_RATE + 0.03:
-            text += (" Even the true J holds the targets only about as often as the target asks, with its hold"
-                     " errors at the 0.5 mm edge: against breathing the feedback alone is short, whatever the J"
-                     " (feeding the tissue's motion forward is the remedy to measure).")
+            text += (" Even the true J, fixed (it models no tissue motion: its closed loop is feedback alone),"
+                     " holds the targets at most about as often as the target asks, with its hold errors at the"
+                     " 0.5 mm edge: against breathing the feedback alone is short, whatever the J; the default"
+                     " estimator feeds its estimate of the tissue's motion forward (`--no-feedforward` turns it"
+                     " off).")
         lines.append(text)
     return "\n".join(lines)
 
