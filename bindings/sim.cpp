@@ -92,7 +92,8 @@ controller's), integration step, friction, brakes, encoders.)doc");
       .def_readwrite("quantize_encoders", &SimBackendConfig::quantize_encoders)
       .def_readwrite("encoder_noise_std_counts", &SimBackendConfig::encoder_noise_std_counts)
       .def_readwrite("noise_seed", &SimBackendConfig::noise_seed);
-  vector3_property(config, "viscous_friction_nm_s_rad", &SimBackendConfig::viscous_friction_nm_s_rad, "Per joint, N m s/rad.");
+  vector3_property(config, "viscous_friction_nm_s_rad", &SimBackendConfig::viscous_friction_nm_s_rad,
+                   "Per joint, N m s/rad.");
   vector3_property(config, "coulomb_friction_nm", &SimBackendConfig::coulomb_friction_nm, "Per joint, N m.");
   vector3_property(config, "brake_holding_torque_nm", &SimBackendConfig::brake_holding_torque_nm, "Per joint, N m.");
   config.def_property(

@@ -204,7 +204,8 @@ A0 + fraction (P - A0), P the current contact point, with time_constant (s);
              c.validate("AnchorMotion");
              return c;
            }),
-           py::arg("amplitude_m") = Eigen::Vector3d::Zero().eval(), py::arg("frequency_hz") = 0.0, py::arg("phase_rad") = 0.0)
+           py::arg("amplitude_m") = Eigen::Vector3d::Zero().eval(), py::arg("frequency_hz") = 0.0,
+           py::arg("phase_rad") = 0.0)
       .def_readwrite("frequency_hz", &AnchorMotionConfig::frequency_hz)
       .def_readwrite("phase_rad", &AnchorMotionConfig::phase_rad)
       .def("offset", &motion_offset, py::arg("t"), "The offset at time t (base frame, m).");

@@ -112,7 +112,8 @@ ControllerConfig read_config(const Reader& r, const Table& root, bool all) {
     const Table t = r.sub_table(top, "", "targeting", all,
                                 {"closed_loop", "tip_setpoint", "identification", "dwell_s", "max_wrist_step_m",
                                  "max_wrist_travel_m", "open_loop_model", "tissue_feedforward", "min_singular_value",
-                                 "closed_loop_singular_value_ratio", "estimator_decimation", "estimator_stale_periods", "fallback_J"});
+                                 "closed_loop_singular_value_ratio", "estimator_decimation", "estimator_stale_periods",
+                                 "fallback_J"});
     TargetingConfig& tc = c.targeting;
     Fields g(r, t, "targeting", all);
     g.number("dwell_s", tc.dwell_s);
@@ -216,7 +217,8 @@ std::string controller_config_to_toml(const ControllerConfig& c) {
      << "\nmax_wrist_travel_m = " << f(t.max_wrist_travel_m) << "\nopen_loop_model = \"" << to_string(t.open_loop_model)
      << "\"\ntissue_feedforward = " << (t.tissue_feedforward ? "true" : "false")
      << "\nmin_singular_value = " << f(t.min_singular_value)
-     << "\nclosed_loop_singular_value_ratio = " << f(t.closed_loop_singular_value_ratio) << "\nestimator_decimation = " << t.estimator_decimation
+     << "\nclosed_loop_singular_value_ratio = " << f(t.closed_loop_singular_value_ratio)
+     << "\nestimator_decimation = " << t.estimator_decimation
      << "\nestimator_stale_periods = " << t.estimator_stale_periods << "\nfallback_J = [";
   for (int i = 0; i < 3; ++i) os << (i ? ", " : "") << vec(t.fallback_J.row(i).transpose());
   os << "]\n";

@@ -107,7 +107,8 @@ TEST(ControllerConfigFile, BadFilesNameTheFileTheFieldAndTheReason) {
       {"[impedance]\nstiffness_n_m = -1.0\n", "impedance.stiffness_n_m", "must be finite and >= 0"},
       {"[watchdog]\nmax_tick_interval_periods = 0.5\n", "watchdog.max_tick_interval_periods", ""},
       {"[monitor]\nbrake_engage_timeout_ticks = 0\n", "monitor.brake_engage_timeout_ticks", "must be >= 1"},
-      {"[targeting]\nclosed_loop_singular_value_ratio = 1.2\n", "targeting.closed_loop_singular_value_ratio", "must be in (0, 1]"},
+      {"[targeting]\nclosed_loop_singular_value_ratio = 1.2\n", "targeting.closed_loop_singular_value_ratio",
+       "must be in (0, 1]"},
       {"[targeting.identification]\namplitude_m = 0.003\n", "targeting.identification.amplitude_m", "must be in (0, 0.002] m"},
       {"period_s = \n", "(syntax)", ""},
   };
