@@ -99,11 +99,13 @@ class LocalProcessExecutor:
                 yield task, (None if error else future.result()), error
 
     def cancel(self):
-        for future in list(self._futures):
-            future.cancel()
+        # What has not started is cancelled by the pool's own thread (shutdown(cancel_futures=True)):
+        # cancelling the futures from here races that thread's handling of the workers terminated
+        # below, which then prints an InvalidStateError traceback (CPython gh-107219, fixed in 3.12).
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())  # shutdown drops them
+        self._pool.shutdown(wait=False, cancel_futures=True)
         # The running tasks are abandoned (not finished: they will run again on resume).
-        processes = getattr(self._pool, "_processes", None) or {}
-        for process in list(processes.values()):
+        for process in processes:
             if process.is_alive():
                 process.terminate()
 
