@@ -189,6 +189,24 @@ def test_monte_carlo_task_is_the_studys_patient():
     assert all(r["patient_seed"] == 3 and r["estimator"] == "broyden" for r in result.rows)
 
 
+def test_a_closed_loop_task_over_a_gain_keeps_the_studys_hold_window():
+    """A controller field swept on the closed loop: the moves are scored over freewrist monte-carlo's
+    hold window (the dwell stretched to HOLD_S), unless the sweep sets the dwell itself."""
+    def rows(parameters):
+        raw = {"sweep": {"study": "monte_carlo", "patients": [2], "estimators": ["fixed-nominal"]},
+               "parameters": {"protocol.law": ["CLOSED_LOOP"], "protocol.targets": [[1]], **parameters}}
+        result = sweep.run_task(_task(raw))
+        assert result.status == "ok", result.rows
+        return result.rows
+
+    swept = rows({"controller.targeting.closed_loop.stiffness_n_m": [300.0]})
+    reference = monte_carlo.patient_moves(2, "fixed-nominal", law="CLOSED_LOOP", targets=[1])
+    assert swept[0]["hold_s"] == reference[0]["hold_s"] == monte_carlo.HOLD_S
+    assert swept[0]["outcome"] == reference[0]["outcome"]
+    assert rows({"controller.targeting.closed_loop.stiffness_n_m": [300.0],
+                 "controller.targeting.dwell_s": [0.3]})[0]["hold_s"] == pytest.approx(0.3)
+
+
 def test_targeting_task_is_the_studys_square_protocol():
     raw = {"sweep": {"study": "targeting", "estimators": ["fixed-rcm"]},
            "parameters": {"protocol.rounds": 1, "protocol.targets": [[1, 5]]}}

@@ -311,12 +311,17 @@ def run_monte_carlo_task(task) -> list:
     and conditions (protocol.conditions: the study commands' flags, experiments.conditions)."""
     settings = STUDIES["monte_carlo"].settings(task.params)
     fields = _split(task.params, "scenario")
+    controller_fields = _split(task.params, "controller")
+    if controller_fields and settings["law"] == "CLOSED_LOOP" and "targeting.dwell_s" not in controller_fields:
+        # The closed loop's hold window as freewrist monte-carlo's (the dwell stretched to it), not the
+        # gains' 0.2 s dwell: a sweep over gains scores its moves as the study command does.
+        controller_fields = {**controller_fields, "targeting.dwell_s": monte_carlo.HOLD_S}
     return monte_carlo.patient_moves(
         task.patient_seed, task.estimator, population=settings["population"], scenario=settings["scenario"],
         law=settings["law"], conditions=conditions_module.from_flags(settings.get("conditions") or []),
         half_side_m=settings["half_side_m"], explore_sweep_m=settings["explore_sweep_m"],
         explore_seed=1000 + task.patient_seed + REPLICATE_STRIDE * task.seed,
-        config=controller_config(_split(task.params, "controller")),
+        config=controller_config(controller_fields),
         estimator_params=_split(task.params, "estimator") or None,
         edit_scenario=(lambda raw: apply_scenario_fields(raw, fields)) if fields else None,
         targets=settings["targets"], rounds=settings["rounds"], timeout_s=settings.get("timeout_s"),
