@@ -9,14 +9,16 @@ import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-OUTSIDE = re.compile(r"DESIGN\.md|BUILD-NOTES|\.\./shared|\b[Ii]ssues? #?[0-9]+")
+# The names are assembled so that this file, checked like every other, spells none of them.
+_NOTES = ("DESIGN" + ".md", "BUILD" + "-NOTES", ".." + "/shared")
+OUTSIDE = re.compile("|".join(re.escape(n) for n in _NOTES) + r"|\b[Ii]ssues?" + r" #?[0-9]+")
 
 
 def tracked_text_files():
     listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
     for name in listed.decode().split("\0"):
         path = ROOT / name
-        if name and path.is_file() and path != Path(__file__).resolve():
+        if name and path.is_file():
             try:
                 yield name, path.read_text(encoding="utf-8")
             except UnicodeDecodeError:
@@ -31,5 +33,7 @@ def test_no_file_cites_what_a_clone_does_not_have():
 
 
 def test_the_check_sees_a_citation():
-    assert OUTSIDE.search("see DESIGN.md section 5") and OUTSIDE.search("targets (issue 6)")
-    assert OUTSIDE.search("../shared/paper") and not OUTSIDE.search("docs/build.md")
+    design, notes, shared = _NOTES
+    assert OUTSIDE.search(f"see {design} section 5") and OUTSIDE.search(f"the {notes} file")
+    assert OUTSIDE.search("targets (issue" + " 6)") and OUTSIDE.search(f"{shared}/paper")
+    assert not OUTSIDE.search("docs/build.md") and not OUTSIDE.search("the issues of a tracker")
