@@ -13,6 +13,7 @@
 
 #include <Eigen/Geometry>
 
+#include "expect_config_error.hpp"
 #include "freewrist/estimation/estimation.hpp"
 #include "freewrist/kinematics/insertion_frame.hpp"
 #include "freewrist/model/apollo_model.hpp"
@@ -311,15 +312,6 @@ TEST(BadInput, FrobeniusConditionBracketsTheTwoNormOne) {
 }
 
 // ------------------------------------------------------------------ configuration errors
-
-void expect_config_error(const std::function<void()>& make, const std::string& field) {
-  try {
-    make();
-    ADD_FAILURE() << "no ConfigError for " << field;
-  } catch (const ConfigError& error) {
-    EXPECT_NE(std::string(error.what()).find(field), std::string::npos) << error.what();
-  }
-}
 
 TEST(Configuration, BadJ0IsAClearErrorAtConstruction) {
   Matrix3d singular = paper_J_init();

@@ -13,6 +13,7 @@
 
 #include <Eigen/Geometry>
 
+#include "expect_config_error.hpp"
 #include "freewrist/model/apollo_model.hpp"
 #include "freewrist/sim/environment.hpp"
 #include "freewrist/sim/tissue.hpp"
@@ -682,17 +683,6 @@ TEST(TissueFriction, CoulombAlongTheShaftWithHysteresisAndNormalForceScaling) {
 }
 
 // ------------------------------------------------------------------ configuration errors
-
-void expect_config_error(const std::function<void()>& f, const std::string& field, const std::string& reason) {
-  try {
-    f();
-    ADD_FAILURE() << "no ConfigError for " << field;
-  } catch (const ConfigError& e) {
-    const std::string what = e.what();
-    EXPECT_NE(what.find(field), std::string::npos) << what;
-    EXPECT_NE(what.find(reason), std::string::npos) << what;
-  }
-}
 
 TEST(TissueConfig, BadValuesAreRejectedNamingTheField) {
   auto env = make_env();

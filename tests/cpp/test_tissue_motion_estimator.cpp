@@ -14,6 +14,7 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "expect_config_error.hpp"
 #include "freewrist/config_error.hpp"
 #include "freewrist/estimation/estimation.hpp"
 
@@ -23,12 +24,9 @@ namespace {
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kDt = 0.01;
-
-Matrix3d paper_J_init() { return Vector3d(-0.15, 1.0, -0.15).asDiagonal(); }
 
 Matrix3d coupled_J() {
   Matrix3d J;
@@ -42,7 +40,7 @@ struct Breathing {
   double frequency_hz = 0.3;
   double phase_rad = 0.7;
   Vector3d drift_m_s = Vector3d::Zero();
-  Vector3d at(double t) const { return amplitude_m * std::sin(2 * kPi * frequency_hz * t + phase_rad) + drift_m_s * t; }
+  Vector3d at(double t) const { return amplitude_m * std::sin(2 * EIGEN_PI * frequency_hz * t + phase_rad) + drift_m_s * t; }
 };
 
 /// Random 0.2-3 mm steps in random directions.
@@ -51,15 +49,6 @@ Vector3d random_step(std::mt19937& rng) {
   std::uniform_real_distribution<double> length(2e-4, 3e-3);
   Vector3d v(normal(rng), normal(rng), normal(rng));
   return v.normalized() * length(rng);
-}
-
-void expect_config_error(const std::function<void()>& make, const std::string& field) {
-  try {
-    make();
-    ADD_FAILURE() << "no ConfigError for " << field;
-  } catch (const ConfigError& error) {
-    EXPECT_NE(std::string(error.what()).find(field), std::string::npos) << error.what();
-  }
 }
 
 /// Everything update() may change, to compare bit for bit.
@@ -83,7 +72,7 @@ struct Snapshot {
 // ------------------------------------------------------------------ configuration
 
 TEST(TissueMotion, EveryBadFieldIsNamed) {
-  const Matrix3d J0 = paper_J_init();
+  const Matrix3d J0 = paper_initial_J();
   const auto bad = [&](const char* field, const std::function<void(TissueMotionConfig&)>& spoil) {
     TissueMotionConfig c;
     spoil(c);
@@ -121,7 +110,7 @@ TEST(TissueMotion, EveryBadFieldIsNamed) {
 TEST(TissueMotion, StatusesAndWhatEachLeaves) {
   EstimatorLimits limits;
   limits.max_condition = 50.0;  // coupled_J's kappa_F is 6, the paper's J_init's 9.6: room to learn
-  TissueMotionEstimator e(paper_J_init(), {}, 1e-4, limits);
+  TissueMotionEstimator e(paper_initial_J(), {}, 1e-4, limits);
   EXPECT_STREQ(e.name(), "tissue-motion");
   EXPECT_TRUE(e.tissue_motion().modelled);
   std::mt19937 rng(5);
@@ -153,7 +142,7 @@ TEST(TissueMotion, StatusesAndWhatEachLeaves) {
     const Snapshot s(e);
     EXPECT_EQ(e.update(dW, dT), EstimatorStatus::kRejected);
     EXPECT_EQ(e.J(), s.J);
-    const double theta = 2 * kPi * s.frequency_hz * kDt;
+    const double theta = 2 * EIGEN_PI * s.frequency_hz * kDt;
     const Vector3d c_expected = std::cos(theta) * s.X.row(3).transpose() - std::sin(theta) * s.X.row(4).transpose();
     EXPECT_LT((e.state().row(3).transpose() - c_expected).norm(), 1e-18);
     EXPECT_EQ(e.breathing_frequency_hz(), s.frequency_hz);
@@ -202,7 +191,7 @@ TEST(TissueMotion, StatusesAndWhatEachLeaves) {
 }
 
 TEST(TissueMotion, ResetCloneAndBeginSequence) {
-  TissueMotionEstimator e(paper_J_init());
+  TissueMotionEstimator e(paper_initial_J());
   const Snapshot fresh(e);
   std::mt19937 rng(7);
   const Breathing b;
@@ -232,8 +221,8 @@ TEST(TissueMotion, JExactOnNoiseFreeDataWithASinusoidFromFarStarts) {
   for (const double start_hz : {0.1, 0.6}) {
     TissueMotionConfig config;
     config.initial_frequency_hz = start_hz;
-    TissueMotionEstimator e(paper_J_init(), config);
-    BroydenEstimator broyden(paper_J_init());
+    TissueMotionEstimator e(paper_initial_J(), config);
+    BroydenEstimator broyden(paper_initial_J());
     std::mt19937 rng(11);
     const Breathing b;
     const int n = 3000;
@@ -251,8 +240,8 @@ TEST(TissueMotion, JExactOnNoiseFreeDataWithASinusoidFromFarStarts) {
     // c is the breathing's value now: A sin(w t + phase).
     const Vector3d now = b.at(n * kDt);
     EXPECT_LT((t.I_breathing_m - now).norm(), 0.02 * b.amplitude_m.norm());
-    const Vector3d velocity = b.amplitude_m * 2 * kPi * b.frequency_hz *
-                              std::cos(2 * kPi * b.frequency_hz * n * kDt + b.phase_rad);
+    const Vector3d velocity = b.amplitude_m * 2 * EIGEN_PI * b.frequency_hz *
+                              std::cos(2 * EIGEN_PI * b.frequency_hz * n * kDt + b.phase_rad);
     EXPECT_LT((t.I_velocity_m_s - velocity).norm(), 0.03 * velocity.norm() + 1e-5);
     // d since the start of the sequence: its changes are the breathing's (the
     // reference itself is the breathing's mean: its phase was unknown at k = 0).
@@ -301,8 +290,8 @@ TEST(TissueMotion, FrequencyFoundFromFarStartsStillAndMoving) {
       for (const bool moving : {false, true}) {
         TissueMotionConfig config;
         config.initial_frequency_hz = start_hz;
-        TissueMotionEstimator e(paper_J_init(), config);
-        BroydenEstimator broyden(paper_J_init());
+        TissueMotionEstimator e(paper_initial_J(), config);
+        BroydenEstimator broyden(paper_initial_J());
         Breathing b;
         b.frequency_hz = f;
         b.amplitude_m = Vector3d(0.3e-3, 0.0, 0.4e-3);  // 0.5 mm
@@ -332,7 +321,7 @@ TEST(TissueMotion, LongHostileRunStaysFiniteAndPositive) {
   // 200 000 samples (33 min): moves, stills, NaN, Inf, 1e300, 5 cm jumps,
   // a breathing that changes frequency: P stays symmetric positive
   // semi-definite, J within the guard, f within the band.
-  TissueMotionEstimator e(paper_J_init());
+  TissueMotionEstimator e(paper_initial_J());
   std::mt19937 rng(13);
   std::uniform_int_distribution<int> kind(0, 99);
   std::normal_distribution<double> noise(0.0, 5e-6);
@@ -373,7 +362,7 @@ TEST(TissueMotion, NoBreathingNoFrequency) {
   for (const bool moving : {false, true}) {
     TissueMotionConfig config;
     config.initial_frequency_hz = 0.37;
-    TissueMotionEstimator e(moving ? coupled_J() : paper_J_init(), config);
+    TissueMotionEstimator e(moving ? coupled_J() : paper_initial_J(), config);
     double max_power = 0.0;
     Vector3d previous_noise = Vector3d::Zero();
     for (int k = 0; k < 3000; ++k) {
@@ -407,10 +396,10 @@ TEST(TissueMotion, DetectionLevel) {
       const double f = 0.15 + 0.05 * i;
       TissueMotionConfig config;
       config.initial_frequency_hz = f < 0.35 ? 0.6 : 0.1;
-      TissueMotionEstimator e(paper_J_init(), config);
+      TissueMotionEstimator e(paper_initial_J(), config);
       const auto tip = [&](int k) {
         const double q = 12e-6;
-        return Vector3d(std::round((amplitude_m * std::sin(2 * kPi * f * k * kDt + i) + 0.3 * q) / q) * q,
+        return Vector3d(std::round((amplitude_m * std::sin(2 * EIGEN_PI * f * k * kDt + i) + 0.3 * q) / q) * q,
                         std::round(0.25 / q) * q, std::round(0.7 * q / q) * q);
       };
       for (int k = 1; k <= 2000; ++k) e.update(Vector3d::Zero(), tip(k) - tip(k - 1));
@@ -426,7 +415,7 @@ TEST(TissueMotion, DetectionLevel) {
 TEST(TissueMotion, OnlyTheExcitedDirectionsOfJLearn) {
   // From a fresh start, a motion along x teaches J's first column only; a
   // still robot teaches the tissue states and leaves J alone.
-  TissueMotionEstimator e(paper_J_init());
+  TissueMotionEstimator e(paper_initial_J());
   std::mt19937 rng(2);
   std::uniform_real_distribution<double> step(-2e-3, 2e-3);
   const Breathing b;
@@ -435,8 +424,8 @@ TEST(TissueMotion, OnlyTheExcitedDirectionsOfJLearn) {
     e.update(dW, coupled_J() * dW + b.at(k * kDt) - b.at((k - 1) * kDt));
   }
   EXPECT_LT((e.J().col(0) - coupled_J().col(0)).norm(), 2e-3);
-  EXPECT_EQ(e.J().col(1), paper_J_init().col(1));
-  EXPECT_EQ(e.J().col(2), paper_J_init().col(2));
+  EXPECT_EQ(e.J().col(1), paper_initial_J().col(1));
+  EXPECT_EQ(e.J().col(2), paper_initial_J().col(2));
   // J's covariance stays diagonal in y and z: no windup, no spurious correlation.
   EXPECT_EQ(e.covariance()(1, 2), 0.0);
   EXPECT_LE(e.covariance()(1, 1), 0.05 * 0.05);
