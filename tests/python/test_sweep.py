@@ -421,6 +421,24 @@ def test_summary_is_computed_from_the_rows(tmp_path):
             assert group["error_3d_mm"]["p95"] == float(np.percentile(errors, 95))
         assert sum(group["counts"].values()) == len(mine)
     assert (tmp_path / "summary.png").exists() and (tmp_path / "summary.json").exists()
+    assert not any("within_half_mm_reachable" in g for g in summary["groups"])  # open loop: no such score
+
+
+def test_a_closed_loop_summary_counts_the_targets_held_as_the_study_does(tmp_path):
+    raw = {"sweep": {"study": "monte_carlo", "name": "held", "patients": [0, 1], "estimators": ["fixed-nominal"]},
+           "parameters": {"protocol.law": ["CLOSED_LOOP"], "protocol.targets": [[1, 6]],
+                          "controller.targeting.closed_loop.stiffness_n_m": [300.0, 450.0]}}
+    sweep.run_sweep(parse(raw), tmp_path, sweep.InProcessExecutor(), show_progress=False)
+    table = sweep.read_rows(tmp_path)
+    summary = summarylib.summarize("monte_carlo", table)
+    text = summarylib.summary_markdown("held", summary)
+    assert "closed loop: within 0.5 mm / reachable" in text
+    for group in summary["groups"]:
+        mine = [r for r in table.to_pylist()
+                if r["controller.targeting.closed_loop.stiffness_n_m"] == group["group"][
+                    "controller.targeting.closed_loop.stiffness_n_m"]]
+        s = targeting.summarize_moves([monte_carlo.record_of_row(r) for r in mine])
+        assert s["reachable"] > 0 and group["within_half_mm_reachable"] == [s["within_half_mm_reachable"], s["reachable"]]
 
 
 def test_a_record_field_flows_through_as_a_column():

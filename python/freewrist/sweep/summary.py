@@ -59,6 +59,10 @@ def summarize(study_name: str, table: pa.Table) -> dict:
     metrics = [m for m in study.metrics if m in table.column_names]
     metric_values = {m: table.column(m).to_pylist() for m in metrics}
     counts = table.column(study.count_column).to_pylist() if study.count_column in table.column_names else None
+    # The closed loop's score (targeting.summarize_moves): within 0.5 mm among its reachable moves.
+    scored = {"law", "reachable", "within_half_mm"} <= set(table.column_names)
+    law, reachable, within = ((table.column(c).to_pylist() for c in ("law", "reachable", "within_half_mm"))
+                              if scored else ([], [], []))
     out = []
     for key, idx in sorted(groups.items(), key=lambda kv: tuple(map(str, kv[0]))):
         entry = {"group": dict(zip(keys, key)), "records": len(idx)}
@@ -67,6 +71,10 @@ def summarize(study_name: str, table: pa.Table) -> dict:
             for i in idx:
                 tally[str(counts[i])] = tally.get(str(counts[i]), 0) + 1
             entry["counts"] = dict(sorted(tally.items()))
+        closed_reachable = [i for i in idx if scored and law[i] == "CLOSED_LOOP" and reachable[i] is True]
+        if closed_reachable:
+            entry["within_half_mm_reachable"] = [sum(within[i] is True for i in closed_reachable),
+                                                 len(closed_reachable)]
         for m in metrics:
             a = _finite(metric_values[m][i] for i in idx)
             entry[m] = {"n": int(a.size), "median": float(np.median(a)) if a.size else math.nan,
@@ -80,13 +88,18 @@ def summary_markdown(spec_name: str, summary: dict, failures: list | None = None
     keys, metrics = summary["group_by"], summary["metrics"]
     lines = [f"## Sweep {spec_name} ({summary['study']}): {summary['tasks_ok']} tasks done,"
              f" {summary['tasks_failed']} failed", ""]
+    scored = any("within_half_mm_reachable" in g for g in summary["groups"])
     header = [*(keys or ["all"]), "records", summary["count_column"] + "s",
+              *(["closed loop: within 0.5 mm / reachable"] if scored else []),
               *[f"{m} median / p95" for m in metrics]]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for g in summary["groups"]:
         cells = [str(g["group"][k]) for k in keys] or ["all"]
         cells.append(str(g["records"]))
         cells.append(", ".join(f"{k} {v}" for k, v in g.get("counts", {}).items()))
+        if scored:
+            n_within, n = g.get("within_half_mm_reachable", (0, 0))
+            cells.append(f"{n_within}/{n} ({100 * n_within / n:.0f} %)" if n else "–")
         cells += [f"{g[m]['median']:.3g} / {g[m]['p95']:.3g}" if g[m]["n"] else "–" for m in metrics]
         lines.append("| " + " | ".join(cells) + " |")
     if failures:
