@@ -622,3 +622,17 @@ def test_executor_options_are_checked_before_any_work():
     assert isinstance(sweep.make_executor(), sweep.LocalProcessExecutor)
     assert sweep.make_executor(workers=3).workers == 3
     assert isinstance(sweep.make_executor(in_process=True), sweep.InProcessExecutor)
+
+
+def test_sigint_while_the_dask_client_waits_sets_a_flag_and_nothing_is_raised_there():
+    """The Dask loop's Ctrl-C: the handler only sets a flag (raised later between results), and the
+    previous handler is back afterwards."""
+    from freewrist.sweep.executors import _sigint_sets_flag
+
+    before = signal.getsignal(signal.SIGINT)
+    with _sigint_sets_flag() as interrupted:
+        assert not interrupted
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)  # the handler runs between bytecodes of the main thread
+        assert interrupted
+    assert signal.getsignal(signal.SIGINT) is before

@@ -13,6 +13,7 @@ import contextlib
 import logging
 import os
 import signal
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
 
@@ -59,6 +60,40 @@ def _children_ignore_sigint():
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+class _InterruptFlag:
+    """True once SIGINT arrived (a plain attribute: a signal handler must not take a lock the
+    interrupted code may hold, as threading.Event's would)."""
+
+    def __init__(self):
+        self.set = False
+
+    def __bool__(self):
+        return self.set
+
+
+@contextlib.contextmanager
+def _sigint_sets_flag():
+    """SIGINT sets the yielded flag instead of raising where it lands (main thread only; elsewhere the
+    flag never sets and signals stay as they are)."""
+    flag = _InterruptFlag()
+
+    def handler(signum, frame):
+        flag.set = True
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread
+        yield flag
+        return
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+_DASK_POLL_S = 0.02  # how often the Dask loop looks for results and for Ctrl-C
 
 
 class LocalProcessExecutor:
@@ -196,16 +231,30 @@ class DaskExecutor:
             future = self.client.submit(fn, task, key=f"freewrist-sweep-{task.task_id}", pure=False)
             self._futures[future.key] = future
             by_key[future.key] = task
-        for future in as_completed(list(self._futures.values())):
-            task = by_key.pop(future.key)
-            # Drop our reference as soon as the result is here: the cluster then forgets it (flat memory).
-            self._futures.pop(future.key, None)
-            if future.cancelled():
-                continue
-            if future.status == "error":
-                yield task, None, future.exception()
-            else:
-                yield task, future.result(), None
+        pending = as_completed(list(self._futures.values()))
+        # Ctrl-C only sets a flag while the client waits: a KeyboardInterrupt raised inside the client's
+        # event-loop calls (asyncio's self-pipe write) was swallowed there and the sweep ran on. The
+        # interrupt is raised here instead, between results, where nothing of the client is under way.
+        with _sigint_sets_flag() as interrupted:
+            while not pending.is_empty():
+                if interrupted:
+                    raise KeyboardInterrupt
+                ready = pending.next_batch(block=False)
+                if not ready:
+                    time.sleep(_DASK_POLL_S)
+                    continue
+                for future in ready:
+                    task = by_key.pop(future.key)
+                    # Drop our reference as soon as the result is here: the cluster then forgets it (flat memory).
+                    self._futures.pop(future.key, None)
+                    if future.cancelled():
+                        continue
+                    if future.status == "error":
+                        yield task, None, future.exception()
+                    else:
+                        yield task, future.result(), None
+                    if interrupted:
+                        raise KeyboardInterrupt
 
     def cancel(self):
         if self.client is not None and self._futures:
