@@ -1,9 +1,12 @@
 #include "freewrist/sim/sim_backend.hpp"
 
 #include <cmath>
+#include <sstream>
 #include <string>
 
 #include <Eigen/Cholesky>
+
+#include "freewrist/control/supervisor.hpp"  // kJointRangeMarginRad
 
 namespace freewrist {
 namespace {
@@ -13,6 +16,22 @@ void require(bool ok, const std::string& field, const std::string& reason) {
 }
 
 constexpr int kFrictionIterations = 12;
+
+// The plant cannot be past its stops by more than the monitor's margin: a state out there is no pose
+// at all (an encoder one turn off is simulated by an injected ENCODER_JUMP, not by the state).
+void require_within_stops(const Vector6d& joints_rad, const ApolloModel& model, const std::string& field) {
+  for (int j = 0; j < kNumJoints; ++j) {
+    const JointLimits& limits = model.joint_limits[static_cast<std::size_t>(j)];
+    const double q = joints_rad[j];
+    if (q >= limits.position_min_rad - kJointRangeMarginRad && q <= limits.position_max_rad + kJointRangeMarginRad)
+      continue;
+    std::ostringstream message;
+    message << field << "[" << j << "]: " << q << " rad is outside joint " << j << "'s range ["
+            << limits.position_min_rad << ", " << limits.position_max_rad << "] rad (+-" << kJointRangeMarginRad
+            << " rad)";
+    throw ConfigError(message.str());
+  }
+}
 
 }  // namespace
 
@@ -36,6 +55,7 @@ void SimBackendConfig::validate() const {
   require(std::isfinite(encoder_noise_std_counts) && encoder_noise_std_counts >= 0.0, "encoder_noise_std_counts",
           "must be finite and >= 0");
   require(initial_joints_rad.allFinite(), "initial_joints_rad", "must be finite");
+  require_within_stops(initial_joints_rad, plant_model, "SimBackendConfig.initial_joints_rad");
 }
 
 SimBackend::SimBackend(const SimBackendConfig& config, std::shared_ptr<WristEnvironment> environment)
@@ -61,6 +81,7 @@ void SimBackend::set_environment(std::shared_ptr<WristEnvironment> environment) 
 
 void SimBackend::reset(const Vector6d& joints_rad) {
   if (!joints_rad.allFinite()) throw ConfigError("SimBackend.reset: joints must be finite");
+  require_within_stops(joints_rad, config_.plant_model, "SimBackend.reset: joints_rad");
   q_ = joints_rad.head<3>();
   qd_.setZero();
   q_passive_ = joints_rad.tail<3>();

@@ -295,16 +295,20 @@ def run_api_case(fw, rng: np.random.Generator, tmp: Path) -> tuple[str, str]:
         if kind == "reset_joints":
             b = fw.SimBackend()
             q = np.array(fw.SimBackendConfig().initial_joints_rad)
-            q[int(rng.integers(6))] = hostile_float(rng)
-            b.reset(q)
-            if not np.isfinite(b.true_q_active).all():
+            joint = int(rng.integers(6))
+            q[joint] = hostile_float(rng)
+            model = fw.ApolloModel()
+            lo, hi = model.joint_position_min[joint], model.joint_position_max[joint]
+            b.reset(q)  # a state past the stops (+ the monitor's margin) is no pose: ConfigError
+            if not lo - 0.01 <= q[joint] <= hi + 0.01:
                 return "accepted_invalid", f"reset({q}) accepted"
-            # enable() trusts a reading only within the joint's range (+ the stop's margin)
+            # An encoder off by a hostile amount: enable() trusts a reading only within the joint's range.
+            b.inject(fw.InjectedFaultType.ENCODER_JUMP, joint=int(rng.integers(6)), t_start=0.0,
+                     magnitude=hostile_float(rng))
             b.configure()
             b.activate()
             read_status, reading = b.read(0.0)
             b.deactivate()
-            model = fw.ApolloModel()
             joints_read = np.concatenate([reading.q_active, reading.q_passive])
             in_range = read_status == fw.HalStatus.OK and all(
                 lo - 0.01 <= qi <= hi + 0.01

@@ -411,27 +411,42 @@ def test_check_toml_text_names_line_and_column():
     assert fw.read_toml_file(str(ROOT / "config" / "controller.toml")).startswith("#")
 
 
-# The motorised joints (the passive wrist's angles follow the probe in the tissue,
-# whatever reset() says; the C++ test covers its range on a scripted backend).
-# 1e308 rad reads as infinity through the encoder's counts: a failed read.
-@pytest.mark.parametrize("joint, q, expected", [
-    (0, 10.0, "REJECTED_JOINT_OUT_OF_RANGE"), (1, -2.2, "REJECTED_JOINT_OUT_OF_RANGE"),
-    (2, -3.0, "REJECTED_JOINT_OUT_OF_RANGE"), (0, 1e308, "BACKEND_ERROR"), (1, -1e308, "BACKEND_ERROR")])
-def test_enable_refuses_a_joint_reading_outside_its_range(joint, q, expected):
+# A reading an encoder gets wrong (one turn off, or absurd), simulated by an ENCODER_JUMP from the start.
+@pytest.mark.parametrize("joint, q", [(0, 10.0), (1, -2.2), (2, -3.0), (4, 3.3), (0, 1e308), (1, -1e308)])
+def test_enable_refuses_a_joint_reading_outside_its_range(joint, q):
     backend = fw.SimBackend()
-    joints = np.array(fw.SimBackendConfig().initial_joints_rad)
-    joints[joint] = q
-    backend.reset(joints)
+    start = fw.SimBackendConfig().initial_joints_rad[joint]
+    backend.inject(fw.InjectedFaultType.ENCODER_JUMP, joint=joint, t_start=0.0, magnitude=q - start)
     supervisor = fw.Supervisor(backend, fw.ApolloModel(), fw.ControllerConfig())
-    assert supervisor.enable(0.0) == fw.CommandStatus.__members__[expected]  # was ACCEPTED, torque on
+    assert supervisor.enable(0.0) == fw.CommandStatus.REJECTED_JOINT_OUT_OF_RANGE  # was ACCEPTED, torque on
     assert supervisor.mode == fw.Mode.DISABLED
     assert backend.brakes_engaged
     assert supervisor.tick(0.001) == fw.TickStatus.DISABLED
     np.testing.assert_array_equal(backend.applied_torque, np.zeros(3))
-    if expected == "REJECTED_JOINT_OUT_OF_RANGE":  # the same plant, trusted readings: enabled
-        joints[joint] = fw.SimBackendConfig().initial_joints_rad[joint]
+    backend.clear_injected_faults()  # the same plant, trusted readings: enabled
+    assert supervisor.enable(0.002) == fw.CommandStatus.ACCEPTED
+
+
+@pytest.mark.parametrize("joint, q", [(0, 10.0), (1, -2.2), (2, 1e16), (3, -1e308), (5, 3.2), (0, 2.63)])
+def test_reset_refuses_a_state_past_the_joint_stops(joint, q):
+    """The simulator's state past a stop (+ the monitor's 0.01 rad) is no pose: reset() refuses it naming
+    the joint, and the backend keeps its previous state."""
+    backend = fw.SimBackend()
+    joints = np.array(fw.SimBackendConfig().initial_joints_rad)
+    before = backend.true_q_active
+    joints[joint] = q
+    with pytest.raises(fw.ConfigError, match=rf"SimBackend.reset: joints_rad\[{joint}\]: .* outside joint {joint}'s range"):
         backend.reset(joints)
-        assert supervisor.enable(0.002) == fw.CommandStatus.ACCEPTED
+    np.testing.assert_array_equal(backend.true_q_active, before)
+    config = fw.SimBackendConfig()
+    config.initial_joints_rad = joints
+    with pytest.raises(fw.ConfigError, match=rf"SimBackendConfig.initial_joints_rad\[{joint}\]"):
+        fw.SimBackend(config)
+    model = fw.ApolloModel()  # on the stop, and within the margin: a pose
+    joints[joint] = model.joint_position_max[joint] + 0.005
+    backend.reset(joints)  # (the passive angles then follow the probe's axis in the environment)
+    if joint < 3:
+        assert backend.true_q_active[joint] == joints[joint]
 
 
 # ---------------------------------------------------------------- the runner from Python
