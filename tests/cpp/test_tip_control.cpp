@@ -321,7 +321,7 @@ TEST_F(TipControl, AClosedLoopMoveGoesOnWhileJStaysAboveTheHysteresisAndStopsBel
     return sup().move_result().outcome;
   };
   const double threshold = TargetingConfig{}.min_singular_value;
-  EXPECT_DOUBLE_EQ(TargetingConfig{}.closed_loop_singular_value_ratio, 0.8);
+  EXPECT_DOUBLE_EQ(TargetingConfig{}.closed_loop_singular_value_ratio, 0.2);
   EXPECT_EQ(outcome_after(0.8, 0.9 * threshold), MoveOutcome::kActive);
   EXPECT_EQ(outcome_after(0.8, 0.7 * threshold), MoveOutcome::kIllConditioned);
   EXPECT_EQ(outcome_after(1.0, 0.9 * threshold), MoveOutcome::kIllConditioned);

@@ -115,7 +115,7 @@ def test_conditions_turn_each_feature_off_and_round_trip_their_flags():
     shipped = Conditions().controller_config()
     assert shipped.targeting.identification.enabled and shipped.targeting.tissue_feedforward
     assert shipped.targeting.open_loop_model == fw.OpenLoopModel.RIGID_PROBE
-    assert shipped.targeting.closed_loop_singular_value_ratio == fw.TargetingConfig().closed_loop_singular_value_ratio == 0.8
+    assert shipped.targeting.closed_loop_singular_value_ratio == fw.TargetingConfig().closed_loop_singular_value_ratio == 0.2
 
 
 # ---------------------------------------------------------------- on random patients

@@ -80,8 +80,11 @@ struct TargetingConfig {
   double max_wrist_step_m = 0.06;
   /// W further than this from where the move started ends the move
   /// (MoveOutcome kWristTravelLimit, LOCKED there): a wrong J cannot drive
-  /// W away. The open loop's goal is held to it as well.
-  double max_wrist_travel_m = 0.06;
+  /// W away. The open loop's goal is held to it as well. 25 % above
+  /// max_wrist_step_m: the tissue stiffens and the closed loop's path bends,
+  /// so W travels further than the linear step J^-1 e_T a move was let
+  /// start with (docs/experiments.md, the travel bound's sweep).
+  double max_wrist_travel_m = 0.075;
   /// The open loop's model of how W moves T.
   OpenLoopModel open_loop_model = OpenLoopModel::kRigidProbe;
   /// The closed loop adds the tissue's own motion d (JacobianEstimator::
@@ -95,8 +98,10 @@ struct TargetingConfig {
   /// fraction of min_singular_value (hysteresis: J re-estimated at the
   /// threshold does not end a move half-way; the inverse stays clamped at
   /// min_singular_value). The open loop, which trusts J alone, stops at
-  /// min_singular_value itself. 1: no hysteresis.
-  double closed_loop_singular_value_ratio = 0.8;
+  /// min_singular_value itself. 1: no hysteresis. The closed loop's commands
+  /// stay bounded below the threshold (inverse clamped, W-space error held,
+  /// travel bound), so only a J near singular ends it: 0.2.
+  double closed_loop_singular_value_ratio = 0.2;
   /// The estimator runs every this many ticks (10 ms at 1 kHz, as the paper).
   int estimator_decimation = 10;
   /// An estimator whose last this-many calls all failed (REJECTED or REVERTED:
