@@ -232,7 +232,9 @@ TipStep TipMoveController::step(double t_s, double dt_s, const Eigen::Vector3d& 
         return out;
       }
     }
-    if (!((result_.O_W_goal - result_.O_W_start).norm() <= config_.max_wrist_travel_m)) {
+    // The goal trusts J alone: held to the step a move may start with, as well as to the travel bound.
+    const double goal_bound = std::min(config_.max_wrist_step_m, config_.max_wrist_travel_m);
+    if (!((result_.O_W_goal - result_.O_W_start).norm() <= goal_bound)) {
       out.outcome = MoveOutcome::kWristTravelLimit;
       return out;
     }

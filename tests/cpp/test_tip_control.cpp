@@ -301,6 +301,25 @@ class ScriptedJEstimator final : public JacobianEstimator {
   Eigen::Matrix3d next_;
 };
 
+TEST_F(TipControl, TheOpenLoopsGoalIsHeldToTheStepLimitEvenWithinTheTravelBound) {
+  // The open loop trusts J alone: a goal re-solved beyond max_wrist_step_m ends the move
+  // (kWristTravelLimit), although the travel bound, 25 % above it, would let W go on.
+  ControllerConfig config = without_identification();
+  config.targeting.max_wrist_step_m = 0.01;
+  config.targeting.max_wrist_travel_m = 0.0125;
+  build(config);
+  auto estimator = std::make_shared<ScriptedJEstimator>(lever_arm);
+  sup().attach_estimator(estimator);
+  ASSERT_EQ(sup().start_tip_move(request_to(lateral(0.002, 0.0), TipLaw::kOpenLoop)), CommandStatus::kAccepted);
+  session->run(100);
+  EXPECT_EQ(sup().move_result().outcome, MoveOutcome::kActive);
+  estimator->set_next(Eigen::Vector3d(-0.17, 1.0, -0.25).asDiagonal());  // the goal: 2 mm / 0.17 = 11.8 mm
+  session->run(100);
+  EXPECT_EQ(sup().move_result().outcome, MoveOutcome::kWristTravelLimit);
+  EXPECT_LT(sup().move_result().wrist_travel_max_m, 0.01);
+  EXPECT_EQ(sup().fault_cause(), FaultCause::kNone);
+}
+
 TEST_F(TipControl, AClosedLoopMoveGoesOnWhileJStaysAboveTheHysteresisAndStopsBelowIt) {
   // J's z lever arm re-estimated at 0.9 and then 0.7 x min_singular_value during
   // a move along x: the first goes on (0.9 >= closed_loop_singular_value_ratio 0.8),

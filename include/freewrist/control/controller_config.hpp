@@ -80,7 +80,8 @@ struct TargetingConfig {
   double max_wrist_step_m = 0.06;
   /// W further than this from where the move started ends the move
   /// (MoveOutcome kWristTravelLimit, LOCKED there): a wrong J cannot drive
-  /// W away. The open loop's goal is held to it as well. 25 % above
+  /// W away. The open loop's goal (J's prediction alone) is held to it and to
+  /// max_wrist_step_m, as the move's start was. 25 % above
   /// max_wrist_step_m: the tissue stiffens and the closed loop's path bends,
   /// so W travels further than the linear step J^-1 e_T a move was let
   /// start with (docs/experiments.md, the travel bound's sweep).

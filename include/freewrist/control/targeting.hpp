@@ -53,7 +53,7 @@ inline constexpr NamedValue<MoveOutcome> kMoveOutcomeNames[] = {
     {MoveOutcome::kIllConditioned, "ill_conditioned", "J became too ill-conditioned to invert safely: stopped"},
     {MoveOutcome::kAborted, "aborted", "another mode was requested"},
     {MoveOutcome::kWristTravelLimit, "wrist_travel_limit",
-     "W reached max_wrist_travel_m from where the move started (or the open loop's goal would): stopped"},
+     "W reached max_wrist_travel_m from where the move started (or the open loop's goal left it or max_wrist_step_m): stopped"},
     {MoveOutcome::kRefused, "refused",
      "after the identification motion J was still too ill-conditioned or the W step too large (MoveResult.refusal)"},
 };
