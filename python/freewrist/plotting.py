@@ -95,10 +95,11 @@ def shade_modes(ax, t, modes, label=True):
 
 
 def plot_scene_3d(W=None, T=None, rings=(), centres=None, probe_every: int = 0, title: str = "", ax=None,
-                  path=None, zoom_mm: float = 15.0):
+                  path=None, zoom_mm: float = 15.0, targets=None):
     """The session's scene in 3-D (base frame, mm): W's path (green), T's (red),
     the probe at every probe_every-th sample (grey), the tissue rings (pink
-    loops; [(name, (n, 3) points in m)]), the rotation centres (blue): the same
+    loops; [(name, (n, 3) points in m)]), the rotation centres (blue), the
+    tip's targets ((n, 3), m; black crosses): the same
     scene as freewrist view's Rerun recording and the MCAP log's 3-D panel.
     Without ax: two panels, (a) the whole probe and (b) a zoom (at least
     +-zoom_mm) on the tip's path and the rings near it, where the millimetres
@@ -106,16 +107,16 @@ def plot_scene_3d(W=None, T=None, rings=(), centres=None, probe_every: int = 0, 
     3-D ax: the whole scene on it. Returns the Figure (saved to path when given)."""
     require_matplotlib()
     if ax is not None:
-        _draw_scene(ax, W, T, rings, centres, probe_every, None, legend=True)
+        _draw_scene(ax, W, T, rings, centres, probe_every, None, legend=True, targets=targets)
         if title:
             ax.set_title(title, fontsize=10)
         return save(ax.figure, path)
     fig = new_figure((13, 6.2))
     whole = fig.add_subplot(1, 2, 1, projection="3d")
     near = fig.add_subplot(1, 2, 2, projection="3d")
-    _draw_scene(whole, W, T, rings, centres, probe_every, None, legend=True)
+    _draw_scene(whole, W, T, rings, centres, probe_every, None, legend=True, targets=targets)
     window = _zoom_window(T, rings, zoom_mm)
-    _draw_scene(near, W, T, rings, centres, probe_every, window, legend=False)
+    _draw_scene(near, W, T, rings, centres, probe_every, window, legend=False, targets=targets)
     whole.set_title("(a) the whole probe", fontsize=10)
     if window is not None:
         near.set_title(f"(b) around the tip's path and the rings near it (+-{window[1]:.0f} mm)", fontsize=10)
@@ -151,7 +152,7 @@ def _zoom_window(T, rings, zoom_mm):
     return (centre, max(zoom_mm, 1.1 * half)) if centre is not None else None
 
 
-def _draw_scene(ax, W, T, rings, centres, probe_every, window, legend):
+def _draw_scene(ax, W, T, rings, centres, probe_every, window, legend, targets=None):
     W0, T0 = W, T
 
     def clip(P):  # matplotlib's 3-D axes do not clip: points outside the window break the line
@@ -194,6 +195,14 @@ def _draw_scene(ax, W, T, rings, centres, probe_every, window, legend):
         if len(c):
             ax.scatter(c[:, 0], c[:, 1], c[:, 2], color="tab:blue", s=4, label="rotation centre")
             points.append(c)
+    if targets is not None:
+        g = np.asarray(targets, float).reshape(-1, 3)
+        g = g[np.all(np.isfinite(g), axis=1)] * 1e3
+        if window is not None:
+            g = g[np.all(np.abs(g - window[0]) <= window[1], axis=1)]
+        if len(g):
+            ax.scatter(g[:, 0], g[:, 1], g[:, 2], color="black", marker="x", s=24, label="targets")
+            points.append(g)
     if window is not None:
         centre, half = window
     elif points:

@@ -144,3 +144,16 @@ def test_the_3d_scene_has_the_whole_probe_and_a_zoom_that_clips():
         x = np.asarray(line.get_data_3d()[0], float)
         assert np.all(~np.isfinite(x) | ((x >= lo - 1e-9) & (x <= hi + 1e-9)))
     assert any(np.isfinite(np.asarray(line.get_data_3d()[0], float)).any() for line in near.lines)
+
+
+def test_the_3d_scene_marks_the_targets_and_the_zoom_keeps_those_inside_it():
+    t = np.linspace(0, 1, 50)
+    W = np.column_stack([0.2 + 0.002 * np.sin(6 * t), 0.003 * np.cos(6 * t), -0.14 + 0 * t])
+    T = W + [0.25, 0.0, 0.0]
+    far = T[-1] + [0.0, 0.1, 0.0]  # 10 cm off the tip's path: outside the zoom
+    fig = plotting.plot_scene_3d(W, T, targets=[T[-1], far, [np.nan] * 3])
+    whole, near = fig.axes
+    assert "targets" in [text.get_text() for text in whole.get_legend().get_texts()]
+    marks = [np.column_stack(c._offsets3d) for ax in (whole, near) for c in ax.collections]
+    assert [len(m) for m in marks] == [2, 1]  # NaN left out; the far one only on the whole probe
+    np.testing.assert_allclose(marks[1][0], T[-1] * 1e3)

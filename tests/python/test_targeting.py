@@ -194,6 +194,11 @@ def test_closed_loop_study_logs_each_models_session_and_draws_its_scene_in_3d(tm
     assert len(gaps) == 1  # one NaN row between the two moves: the return to the centre is not drawn
     assert np.isfinite(W[gaps[0] + 1:]).all() and np.isfinite(W[:gaps[0]]).all()
     assert len(scene["rings"]) >= 1 and np.isfinite(np.asarray(scene["O_centre"], float)).any()
+    # each move's target, where its error is measured from (the logged T at the end of the move)
+    moves = results["broyden"]["moves"]
+    assert np.asarray(scene["O_target"]).shape == (2, 3)
+    T_end = np.asarray(scene["O_T"])[-1]  # the last move's last kept tick (10 Hz)
+    assert abs(np.linalg.norm(T_end - scene["O_target"][1]) * 1e3 - moves[1]["error_3d_mm"]) < 0.1
     figure = targeting.plot_scene(scene)
     assert [ax.name for ax in figure.axes] == ["3d", "3d"]
     figures = targeting.write_closed_loop(results, tmp_path)

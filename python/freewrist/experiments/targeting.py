@@ -630,7 +630,8 @@ def _scene_model(names) -> str:
 def session_scene(session_log: logs.SessionLog, scenario, model: str, every: int = 10) -> dict:
     """A study's scene for its 3-D figure (base frame, m, 10 Hz): W's and T's paths of
     every move (a NaN row between moves: the returns to the centre are not drawn), the
-    rotation centre from the J in use (tissue.instantaneous_centre), the rings' loops."""
+    rotation centre from the J in use (tissue.instantaneous_centre), each move's target
+    (T's set-point at its last kept tick), the rings' loops."""
     def joined(name):
         parts = [np.asarray(p, float)[::every] for p in session_log.runs(name)]
         gap = np.full((1,) + parts[0].shape[1:], np.nan) if parts else None
@@ -639,20 +640,23 @@ def session_scene(session_log: logs.SessionLog, scenario, model: str, every: int
     W, T = joined("O_W"), joined("O_T")
     J = joined("I_J").reshape(len(W), 3, 3) if len(W) else np.zeros((0, 3, 3))
     centres = tissue.instantaneous_centre(J, W, T - W, scenario.probe_length) if len(W) else np.zeros((0, 3))
+    targets = [np.asarray(p, float)[-1] for p in session_log.runs("O_T_setpoint") if len(p)]
+    targets = np.array([x for x in targets if np.isfinite(x).all()]).reshape(-1, 3)
     return {"model": model, "scenario": scenario.name, "O_W": W, "O_T": T, "O_centre": centres,
-            "rings": [(r.name, logs.ring_points(r)) for r in session_log.rings]}
+            "O_target": targets, "rings": [(r.name, logs.ring_points(r)) for r in session_log.rings]}
 
 
 def plot_scene(scene: dict, path=None):
     """The study's scene in 3-D (plotting.plot_scene_3d): the moves' W and T, the probe, the rings,
-    the rotation centres. Returns the Figure (saved to path when given)."""
+    the rotation centres, the targets. Returns the Figure (saved to path when given)."""
     from .. import plotting
 
     W = np.asarray(scene["O_W"], float)
     return plotting.plot_scene_3d(W, np.asarray(scene["O_T"], float), scene["rings"],
                                   np.asarray(scene["O_centre"], float)[::5], probe_every=max(1, len(W) // 16),
                                   title=f"{scene['title']}: {scene['model']}'s moves in {scene['scenario']}: W, T,"
-                                        " the probe, the rings and the rotation centre from the J in use", path=path)
+                                        " the probe, the rings, the targets and the rotation centre from the J in"
+                                        " use", path=path, targets=scene.get("O_target"))
 
 
 def _write_mcap(session_log: logs.SessionLog, path: Path, comment: str) -> Path:
