@@ -217,3 +217,14 @@ def test_the_monte_carlo_takes_the_true_J_of_each_patient():
     tuned = monte_carlo.patient_moves(rows[0]["patient"], "fixed-true", estimator_params={"r_eps": 2e-4},
                                       targets=[1])
     np.testing.assert_allclose(tuned[0]["J_start"], J, atol=1e-12)
+
+
+def test_a_study_mcap_log_that_fails_to_write_leaves_no_file(tmp_path, monkeypatch):
+    def fails_half_way(path, *args, **kwargs):
+        Path(path).write_bytes(b"\x89MCAP0\r\n")  # a header, then the disk fills
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(logs, "write_mcap", fails_half_way)
+    with pytest.raises(OSError, match="No space"):
+        targeting._write_mcap(logs.SessionLog(), tmp_path / "mcap" / "x.mcap", "test")
+    assert list((tmp_path / "mcap").iterdir()) == []

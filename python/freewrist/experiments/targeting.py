@@ -26,6 +26,7 @@ import collections
 import functools
 import json
 import math
+import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -661,7 +662,12 @@ def plot_scene(scene: dict, path=None):
 
 def _write_mcap(session_log: logs.SessionLog, path: Path, comment: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    logs.write_mcap(path, session_log.trajectory(), rings=session_log.rings, decimation=1, comment=comment)
+    partial = path.with_name(path.name + ".partial")
+    try:  # written beside it, then renamed: a write that fails leaves no half log under the name
+        logs.write_mcap(partial, session_log.trajectory(), rings=session_log.rings, decimation=1, comment=comment)
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
     return path
 
 
