@@ -228,3 +228,11 @@ def test_a_study_mcap_log_that_fails_to_write_leaves_no_file(tmp_path, monkeypat
     with pytest.raises(OSError, match="No space"):
         targeting._write_mcap(logs.SessionLog(), tmp_path / "mcap" / "x.mcap", "test")
     assert list((tmp_path / "mcap").iterdir()) == []
+
+
+def test_the_monte_carlo_boxes_draw_a_law_without_a_done_move(tmp_path):
+    mc = {"laws": ["OPEN_LOOP"], "estimators": ["broyden"], "patients": 1, "population": "vagina",
+          "records": [{"law": "OPEN_LOOP", "estimator": "broyden", "outcome": "ABORTED", "error_3d_mm": 4.2}]}
+    fig = monte_carlo.plot_monte_carlo(mc, tmp_path / "mc.png")  # every move aborted: no box, no log axis
+    assert fig.axes[0].get_xticklabels()[0].get_text() == "broyden\nn = 0"
+    assert (tmp_path / "mc.png").stat().st_size > 1000

@@ -384,7 +384,8 @@ def plot_monte_carlo(mc: dict, path=None, fig=None):
         ax.set_xticks(range(1, len(names) + 1))
         labels[law] = [f"{n}\nn = {d.size}" for n, d in zip(names, data)]
         ax.set_xticklabels(labels[law], fontsize=8)
-        ax.set_yscale("log")
+        if any(d.size and np.any(d > 0) for d in data):  # a log axis with no value > 0 fails when drawn
+            ax.set_yscale("log")
         if law == "OPEN_LOOP":
             ax.set_ylabel("3-D error at the end (mm), whiskers p5-p95")
             ax.set_title(f"Open loop, {mc['patients']} patients ({mc['population']}): done moves (n)")
