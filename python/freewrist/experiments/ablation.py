@@ -89,7 +89,7 @@ def run_monte_carlo_ablation(patients: int = 12, seed: int = 1, estimators=("bro
     out = []
     for variant in variants:
         mc = monte_carlo.run_monte_carlo(patients, seed, [variant.estimator], workers, show_progress, population,
-                                         laws, variant.conditions)
+                                         laws, variant.conditions, scene=False)  # its summaries only
         extra = [f"--patients {patients}", f"--seed {seed}"]
         if population != "vagina":
             extra.append(f"--population {population}")

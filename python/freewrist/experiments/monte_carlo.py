@@ -47,14 +47,14 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core as core
-from .. import scenarios
+from .. import logs, scenarios
 from . import conditions as conditions_module
 from . import population as population_module
 from .conditions import BASELINE, Conditions
 from ..cli_args import int_in, seed as seed_arg
-from .targeting import (DEFAULT_ESTIMATOR, DONE, WELL_CONDITIONED_MARGIN, _nominal_J, accounting_cells,
-                        estimator_names, make_rig, move, paper_estimator, return_to_centre, square_targets,
-                        summarize_moves)
+from .targeting import (DEFAULT_ESTIMATOR, DONE, WELL_CONDITIONED_MARGIN, _nominal_J, _run_move, _write_mcap,
+                        accounting_cells, estimator_names, make_rig, paper_estimator, plot_scene, return_to_centre,
+                        session_scene, square_targets, summarize_moves)
 
 BASE_SCENARIO = "vagina"
 # vagina: the scenario randomised per patient (the sweep's population "scenario" on scenario vagina).
@@ -145,7 +145,8 @@ def patient_moves(seed: int, estimator, *, population: str = "vagina", law="OPEN
                   explore_sweep_m=EXPLORE_SWEEP_M, explore_seed: int | None = None, config=None,
                   estimator_params: dict | None = None, edit_scenario=None, targets=TARGETS, rounds: int = 1,
                   timeout_s: float | None = None, tolerance_m: float | None = None,
-                  scenario: str = BASE_SCENARIO, target_frame: str = "BASE") -> list[dict]:
+                  scenario: str = BASE_SCENARIO, target_frame: str = "BASE",
+                  session_log: logs.SessionLog | None = None) -> list[dict]:
     """Patient ``seed`` of ``population``, one estimator (a name of targeting.paper_estimator, with
     ``estimator_params`` and ``conditions.estimator_params`` on top of the paper's), one law: the moves
     to ``targets`` (square_targets(half_side_m) numbers), each from the centre, ``rounds`` times, after
@@ -158,6 +159,9 @@ def patient_moves(seed: int, estimator, *, population: str = "vagina", law="OPEN
     and timeout default to the law's (0.5 mm and CLOSED_LOOP_TIMEOUT_S closed; the move's and
     OPEN_LOOP_TIMEOUT_S open). ``target_frame``: BASE or TISSUE (closed loop: targets attached to the
     tissue, scored against the organ's motion). A seed reproduces the rows exactly.
+
+    ``session_log``: each move's ticks are appended to it and the patient's rings set (the run's MCAP
+    log and 3-D figure); the rows are the same with or without it.
     """
     law = _law_name(law)
     raw = patient_data(seed, population, scenario)
@@ -173,18 +177,22 @@ def patient_moves(seed: int, estimator, *, population: str = "vagina", law="OPEN
         conditions = Conditions(**{**conditions.as_dict(), "estimator_params": tuple(params.items())})
     rig = make_rig(estimator, scenario=patient, explore_seed=1000 + seed if explore_seed is None else explore_seed,
                    explore_sweep_m=tuple(explore_sweep_m), config=config, conditions=conditions)
+    if session_log is not None:
+        session_log.rings = logs.scene_rings(rig.scenario)
     square = square_targets(half_side_m)
     rows = []
     for round_index in range(rounds):
         for target_id in targets:
             x, z = square[target_id]
-            record = move(rig, [x, 0.0, z], law, target_id,
-                          tolerance=tolerance_m if tolerance_m is not None else
-                          (CLOSED_LOOP_TOLERANCE_M if closed else None),
-                          timeout=timeout_s if timeout_s is not None else
-                          (CLOSED_LOOP_TIMEOUT_S if closed else OPEN_LOOP_TIMEOUT_S),
-                          target_frame=target_frame)
+            # targeting.move's own step, which also hands back the move's ticks
+            record, trajectory = _run_move(
+                rig, [x, 0.0, z], law, target_id,
+                tolerance_m if tolerance_m is not None else (CLOSED_LOOP_TOLERANCE_M if closed else None),
+                timeout_s if timeout_s is not None else (CLOSED_LOOP_TIMEOUT_S if closed else OPEN_LOOP_TIMEOUT_S),
+                None, target_frame)
             rows.append({"round": round_index, **asdict(record), "true_J": true_J})
+            if session_log is not None and trajectory is not None:
+                session_log.append(trajectory)
             return_to_centre(rig)
     return rows
 
@@ -249,14 +257,89 @@ def record_of_row(row: dict) -> dict:
     return out
 
 
+# ---------------------------------------------------------------- one run shown: its MCAP log, its 3-D figure
+
+_SCENE_TITLES = {"OPEN_LOOP": "Monte Carlo, open loop (Eq. 4)", "CLOSED_LOOP": "Monte Carlo, closed loop at T (Eq. 18)"}
+
+
+def scene_estimator(estimators) -> str:
+    """The estimator whose run the 3-D figure draws: the default estimator when it ran."""
+    return DEFAULT_ESTIMATOR if DEFAULT_ESTIMATOR in estimators else list(estimators)[0]
+
+
+def mcap_folder(mcap_dir) -> Path:
+    """The MCAP logs' folder, made and written to before the sweep: a bad one (a file, a place that
+    cannot be written, no mcap package) is one error before any work, not one after the sweep."""
+    import tempfile
+
+    path = Path(mcap_dir)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"MCAP folder {path}: a file is there, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as e:
+        raise OSError(f"MCAP folder {path}: cannot write there ({e.strerror or e})") from None
+    logs._require("mcap.writer", "mcap")
+    return path
+
+
+def representative_runs(spec, ok_task_ids, pairs) -> dict:
+    """(law, estimator) -> (task, SessionLog) for each pair asked: its first patient whose task ran, the
+    sweep's own task (sweep.studies.run_monte_carlo_task) re-run in this process with a session log.
+    A task is deterministic in its seeds, so these are the worker's moves; the workers stay pure and
+    the rows are theirs."""
+    from .. import sweep
+    from ..sweep import studies
+
+    runs = {}
+    for task in sweep.expand(spec):
+        key = (studies.STUDIES["monte_carlo"].settings(task.params)["law"], task.estimator)
+        if key in pairs and key not in runs and task.task_id in ok_task_ids:
+            session_log = logs.SessionLog()
+            studies.run_monte_carlo_task(task, session_log)
+            runs[key] = (task, session_log)
+    return runs
+
+
+def _show_runs(spec, table, estimators, laws, population, conditions, mcap_dir, scene: bool):
+    """The representative runs' MCAP logs (each estimator and law, with mcap_dir) and 3-D scenes (the
+    scene estimator's, per law): (scenes by law, MCAP paths)."""
+    shown = scene_estimator(estimators)
+    pairs = {(law, name) for law in laws for name in estimators
+             if mcap_dir is not None or (scene and name == shown)}
+    ok = {row["task_id"] for row in table if row["task_status"] == "ok"}
+    scenes, paths = {}, []
+    for (law, name), (task, session_log) in representative_runs(spec, ok, pairs).items():
+        who = f"patient {task.patient} (seed {task.patient_seed})"
+        if mcap_dir is not None:
+            path = _write_mcap(session_log, Path(mcap_dir) / f"{law.lower()}_{name}.mcap",
+                               f"freewrist monte-carlo: {population} {who}, {name}, {law}, {conditions.label()}")
+            paths.append(str(path))
+        if scene and name == shown:
+            # The patient's scenario again, for its name and probe length (the rings are the log's own).
+            patient = scenarios.build(patient_data(task.patient_seed, population), f"{population} {who}")
+            scenes[law] = dict(session_scene(session_log, patient, name), title=_SCENE_TITLES[law],
+                               patient=task.patient, patient_seed=task.patient_seed)
+    return scenes, paths
+
+
 def run_monte_carlo(patients: int = 20, seed: int = 0, estimators=None, workers: int | None = None,
                     show_progress: bool = True, population: str = "vagina", laws=("OPEN_LOOP",),
-                    conditions: Conditions = BASELINE, executor=None, out_dir=None, resume: bool = False) -> dict:
+                    conditions: Conditions = BASELINE, executor=None, out_dir=None, resume: bool = False,
+                    mcap_dir=None, scene: bool = True) -> dict:
     """Every patient x estimator x law on the sweep engine (freewrist.sweep, study monte_carlo), on
     ``executor`` (default: local processes, ``workers`` of them; 1: this process). The rows are kept in
     out_dir (rows.parquet, rows.csv; default: a temporary folder); without resume a previous sweep
     there is replaced, with it the finished tasks are kept. Returns the rows (as patient_moves' rows)
-    and their summaries (targeting.summarize_moves) per law and estimator."""
+    and their summaries (targeting.summarize_moves) per law and estimator.
+
+    After the sweep, the first patient of an estimator and law is re-run in this process
+    (representative_runs; the rows are the sweep's either way): ``scene``: the scene estimator's run
+    per law as results["scenes"][law] (targeting.session_scene), for the 3-D figure; ``mcap_dir``: each
+    estimator's and law's run written there as <law>_<estimator>.mcap (100 Hz; docs/logs.md), listed in
+    results["mcap"]. A bad mcap_dir fails before the sweep."""
     import tempfile
     from contextlib import nullcontext
 
@@ -272,6 +355,8 @@ def run_monte_carlo(patients: int = 20, seed: int = 0, estimators=None, workers:
     patient_data(0, population)  # a bad population fails here, not in a worker
     if "CLOSED_LOOP" in laws:
         closed_loop_config(HOLD_S).validate()
+    if mcap_dir is not None:
+        mcap_dir = mcap_folder(mcap_dir)
     spec = sweep.parse_spec(sweep_spec(patients, seed, estimators, population, laws, conditions),
                             "freewrist monte-carlo")
     if executor is None:
@@ -280,6 +365,9 @@ def run_monte_carlo(patients: int = 20, seed: int = 0, estimators=None, workers:
         outcome = sweep.run_sweep(spec, where, executor, resume=resume, replace=not resume,
                                   show_progress=show_progress, summary=False)
         table = sweep.read_rows(where).to_pylist() if outcome.rows_path else []
+    scenes, mcap = {}, []
+    if not outcome.interrupted and (scene or mcap_dir is not None):
+        scenes, mcap = _show_runs(spec, table, estimators, laws, population, conditions, mcap_dir, scene)
     rows = []
     drop = {"patient", "estimator", *sweep.TIMING_COLUMNS}  # the task's index, and what differs from run to run
     for row in table:  # sorted by task, then move
@@ -293,7 +381,7 @@ def run_monte_carlo(patients: int = 20, seed: int = 0, estimators=None, workers:
             "workers": executor.workers, "conditions": conditions.as_dict(), "conditions_label": conditions.label(),
             "conditions_flags": conditions.cli_flags(), "estimators": estimators, "summary": summary,
             "records": rows, "failures": outcome.failures, "interrupted": outcome.interrupted,
-            "sweep_dir": None if out_dir is None else str(out_dir)}
+            "sweep_dir": None if out_dir is None else str(out_dir), "scenes": scenes, "mcap": mcap}
 
 
 def command_line(mc: dict) -> str:
@@ -405,23 +493,33 @@ def write_monte_carlo(mc: dict, out_dir: Path) -> list:
     (out_dir / "monte_carlo.json").write_text(json.dumps(_jsonable(mc), indent=2), encoding="utf-8")
     (out_dir / "monte_carlo.md").write_text(monte_carlo_markdown(mc) + "\n", encoding="utf-8")
     drawn = plotting.figure_or_note(plot_monte_carlo, mc, out_dir / "monte_carlo.png", command="monte-carlo")
-    return [out_dir / "monte_carlo.png"] if drawn else []
+    figures = [out_dir / "monte_carlo.png"] if drawn else []
+    for law, scene in mc.get("scenes", {}).items():
+        path = out_dir / f"scene3d_monte_carlo_{law.lower()}.png"
+        if plotting.figure_or_note(plot_scene, scene, path, command="monte-carlo"):
+            figures.append(path)
+    return figures
 
 
 def _command(args) -> int:
     from ..sweep.cli import executor_of  # the sweep's executor options
 
     laws = {"open": ["OPEN_LOOP"], "closed": ["CLOSED_LOOP"], "both": list(LAWS)}[args.law]
+    # --mcap alone: OUT/mcap, as freewrist targeting --mcap
+    mcap_dir = None if args.mcap is None else Path(args.mcap) if args.mcap else Path(args.out) / "mcap"
     mc = run_monte_carlo(args.patients, args.seed, args.estimator, population=args.population, laws=laws,
                          conditions=conditions_module.from_arguments(args), executor=executor_of(args),
-                         out_dir=Path(args.out), resume=args.resume)
+                         out_dir=Path(args.out), resume=args.resume, mcap_dir=mcap_dir)
     if mc["interrupted"]:
-        print(f"interrupted: resume with `{command_line(mc)} --resume --out {args.out}`", file=sys.stderr)
+        mcap = "" if args.mcap is None else f" --mcap {args.mcap}".rstrip()
+        print(f"interrupted: resume with `{command_line(mc)} --resume --out {args.out}{mcap}`", file=sys.stderr)
         return 130
     write_monte_carlo(mc, Path(args.out))
     print(monte_carlo_markdown(mc))
     for task_id, error_type, message in mc["failures"]:
         print(f"failed task {task_id}: {error_type}: {(message or '').splitlines()[0] if message else ''}")
+    for path in mc["mcap"]:
+        print(f"MCAP log: {path}")
     print(f"\nwritten to {args.out} (one row per move: rows.parquet, rows.csv)")
     return 0
 
@@ -439,6 +537,9 @@ def register(subparsers) -> None:
     p.add_argument("--law", choices=("open", "closed", "both"), default="open", help="tip law (default open)")
     p.add_argument("--out", default="out/monte_carlo", help="output folder (default out/monte_carlo)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    p.add_argument("--mcap", nargs="?", const="", metavar="DIR",
+                   help="also write the first patient's run of each estimator and law as an MCAP log in DIR"
+                        " (default OUT/mcap; Foxglove, docs/logs.md)")
     executor_arguments(p)
     conditions_module.add_arguments(p)
     p.set_defaults(func=_command)

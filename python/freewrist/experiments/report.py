@@ -94,11 +94,13 @@ def run_report(out_dir: Path, patients: int = 12, seed: int = 1, show_progress: 
                  ablation.monte_carlo_ablation_markdown(mc_ablation), monte_carlo_explanation(mc, mc_ablation)]
 
     runs = {"vagina": mc}
+    # their tables only: no 3-D figure of theirs is drawn
     runs["vagina_large"] = monte_carlo.run_monte_carlo(target_patients, target_seed, [DEFAULT_ESTIMATOR],
-                                                       show_progress=show_progress, laws=monte_carlo.LAWS)
+                                                       show_progress=show_progress, laws=monte_carlo.LAWS,
+                                                       scene=False)
     runs["random"] = monte_carlo.run_monte_carlo(target_patients, target_seed, [DEFAULT_ESTIMATOR],
                                                  show_progress=show_progress, population="random",
-                                                 laws=monte_carlo.LAWS)
+                                                 laws=monte_carlo.LAWS, scene=False)
     sections += [targets_markdown(runs, results)]
     sections += [monte_carlo.monte_carlo_markdown(runs["random"])]
 

@@ -304,11 +304,14 @@ def _targeting_moves(task, scenario, settings, explore_seed) -> list:
     return records
 
 
-def run_monte_carlo_task(task) -> list:
+def run_monte_carlo_task(task, session_log=None) -> list:
     """A patient of the population (protocol.population: "scenario", the scenario's tissue randomised by
     monte_carlo.patient_scenario_data; "random", population.random_patient_data), the moves from the
     centre: monte_carlo.patient_moves, with the task's scenario fields, controller, estimator parameters
-    and conditions (protocol.conditions: the study commands' flags, experiments.conditions)."""
+    and conditions (protocol.conditions: the study commands' flags, experiments.conditions).
+
+    session_log (a logs.SessionLog; the workers never pass one): the moves' ticks are kept there, for
+    freewrist monte-carlo's re-run of a task in its own process (its MCAP log and 3-D figure)."""
     settings = STUDIES["monte_carlo"].settings(task.params)
     fields = _split(task.params, "scenario")
     controller_fields = _split(task.params, "controller")
@@ -325,7 +328,7 @@ def run_monte_carlo_task(task) -> list:
         estimator_params=_split(task.params, "estimator") or None,
         edit_scenario=(lambda raw: apply_scenario_fields(raw, fields)) if fields else None,
         targets=settings["targets"], rounds=settings["rounds"], timeout_s=settings.get("timeout_s"),
-        tolerance_m=settings.get("tolerance_m"))
+        tolerance_m=settings.get("tolerance_m"), session_log=session_log)
 
 
 def _fixed_scenario(task, settings):
