@@ -15,6 +15,9 @@ def test_report_contains_every_study_and_its_figures(tmp_path):
         assert heading in text, heading
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
     assert len(images) >= 7
+    for study in ("targeting/scene3d_targeting", "closed_loop/scene3d_closed_loop",
+                  "monte_carlo/scene3d_monte_carlo_open_loop", "monte_carlo/scene3d_monte_carlo_closed_loop"):
+        assert f"{study}.png" in images, study  # each study's scene in 3-D
     for image in images:
         assert (tmp_path / image).stat().st_size > 1000, image
     assert "paper" in text and "Why our figures differ" in text
