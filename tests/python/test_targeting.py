@@ -194,6 +194,11 @@ def test_closed_loop_study_logs_each_models_session_and_draws_its_scene_in_3d(tm
     assert len(gaps) == 1  # one NaN row between the two moves: the return to the centre is not drawn
     assert np.isfinite(W[gaps[0] + 1:]).all() and np.isfinite(W[:gaps[0]]).all()
     assert len(scene["rings"]) >= 1 and np.isfinite(np.asarray(scene["O_centre"], float)).any()
+    # each move's target, where its error is measured from (the logged T at the end of the move)
+    moves = results["broyden"]["moves"]
+    assert np.asarray(scene["O_target"]).shape == (2, 3)
+    T_end = np.asarray(scene["O_T"])[-1]  # the last move's last kept tick (10 Hz)
+    assert abs(np.linalg.norm(T_end - scene["O_target"][1]) * 1e3 - moves[1]["error_3d_mm"]) < 0.1
     figure = targeting.plot_scene(scene)
     assert [ax.name for ax in figure.axes] == ["3d", "3d"]
     figures = targeting.write_closed_loop(results, tmp_path)
@@ -212,3 +217,22 @@ def test_the_monte_carlo_takes_the_true_J_of_each_patient():
     tuned = monte_carlo.patient_moves(rows[0]["patient"], "fixed-true", estimator_params={"r_eps": 2e-4},
                                       targets=[1])
     np.testing.assert_allclose(tuned[0]["J_start"], J, atol=1e-12)
+
+
+def test_a_study_mcap_log_that_fails_to_write_leaves_no_file(tmp_path, monkeypatch):
+    def fails_half_way(path, *args, **kwargs):
+        Path(path).write_bytes(b"\x89MCAP0\r\n")  # a header, then the disk fills
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(logs, "write_mcap", fails_half_way)
+    with pytest.raises(OSError, match="No space"):
+        targeting._write_mcap(logs.SessionLog(), tmp_path / "mcap" / "x.mcap", "test")
+    assert list((tmp_path / "mcap").iterdir()) == []
+
+
+def test_the_monte_carlo_boxes_draw_a_law_without_a_done_move(tmp_path):
+    mc = {"laws": ["OPEN_LOOP"], "estimators": ["broyden"], "patients": 1, "population": "vagina",
+          "records": [{"law": "OPEN_LOOP", "estimator": "broyden", "outcome": "ABORTED", "error_3d_mm": 4.2}]}
+    fig = monte_carlo.plot_monte_carlo(mc, tmp_path / "mc.png")  # every move aborted: no box, no log axis
+    assert fig.axes[0].get_xticklabels()[0].get_text() == "broyden\nn = 0"
+    assert (tmp_path / "mc.png").stat().st_size > 1000
