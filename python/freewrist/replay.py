@@ -24,7 +24,8 @@ longer than 28 hours) rather than replayed into a wrong answer.
 Time must increase strictly; the estimators assume one sample every 10 ms
 (their r_eps is per sample), so a log with any other or irregular period is
 resampled linearly onto a 10 ms grid, with a warning (``--no-resample`` keeps
-the samples as they are, also with a warning). Samples are expressed in the
+the samples as they are, also with a warning); a gap of more than 1 s
+between two samples is refused rather than filled with invented samples. Samples are expressed in the
 insertion frame of the first sample (y along the probe axis, see
 ``InsertionFrame``) before estimation, and every estimator runs in one C++
 batch call (``reconstruct``).
@@ -38,13 +39,18 @@ shaded).
 
 Malformed logs raise ``LogFormatError`` (a ``ValueError``) whose message
 names the file, the line (or message) and the column; the CLI prints it and
-exits with 2.
+exits with 2. What is not a regular file (a FIFO, a device) or a folder is
+refused before it is opened; ``--map`` may not give one name two columns, nor
+one column two names.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
+import os
+import stat
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,6 +78,9 @@ MAX_PLAUSIBLE_WRIST_SPEED_M_S = 5.0
 JOINT_LIMIT_MARGIN_RAD = 0.1
 # A replay holds at most this many 10 ms samples (28 hours): more is a wrong time unit.
 MAX_REPLAY_SAMPLES = 10_000_000
+# Resampling interpolates across a time step at most this long (100 of the estimators' periods, twice the
+# longest sample period the unit detection takes): a longer gap would be filled with invented samples.
+MAX_RESAMPLE_GAP_S = 1.0
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180.0}
 # A time column named with a unit suffix says its unit (t_ns, stamp_us, time_ms, t_s).
@@ -154,6 +163,8 @@ def parse_mapping(items) -> dict:
             raise ValueError(f"--map: {item!r}: expected NAME=COLUMN (e.g. q1=shoulder_joint, t=stamp_ns)")
         if name not in CANONICAL_COLUMNS:
             raise ValueError(f"--map: {item!r}: {name!r} is not one of {', '.join(CANONICAL_COLUMNS)}")
+        if mapping.get(name, source) != source:
+            raise ValueError(f"--map: {name!r} is mapped twice ({mapping[name]!r}, {source!r})")
         mapping[name] = source
     return mapping
 
@@ -162,8 +173,24 @@ def _read_csv(path: Path) -> _Table:
     header = None
     header_line = 0
     rows, lines = [], []
-    with path.open(newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:  # named by its line (the csv reader only counts the lines it was given)
+        line = data.count(b"\n", 0, error.start) + 1
+        raise LogFormatError(f"{path}: line {line}: not UTF-8 text (byte 0x{data[error.start]:02x} at offset "
+                             f"{error.start})") from None
+    del data
+    numbers = []  # the file's line number of each line the csv reader is given
+
+    def without_comments(f):  # a comment is no CSV (the csv reader refused one over its 128 KiB field limit)
+        for number, line in enumerate(f, 1):
+            if not line.lstrip().startswith("#"):
+                numbers.append(number)
+                yield line
+
+    with io.StringIO(text, newline="") as f:
+        reader = csv.reader(without_comments(f))
         try:
             for row in reader:
                 if not row or all(not cell.strip() for cell in row):
@@ -172,12 +199,13 @@ def _read_csv(path: Path) -> _Table:
                     continue
                 if header is None:
                     header = [cell.strip() for cell in row]
-                    header_line = reader.line_num
+                    header_line = numbers[reader.line_num - 1]
                     continue
                 rows.append(row)
-                lines.append(reader.line_num)
-        except (csv.Error, UnicodeDecodeError) as error:
-            raise LogFormatError(f"{path}: line {reader.line_num}: {error}") from None
+                lines.append(numbers[reader.line_num - 1])
+        except csv.Error as error:
+            raise LogFormatError(f"{path}: line {numbers[reader.line_num - 1] if reader.line_num else 1}: "
+                                 f"{_one_line(error)}") from None
     if header is None:
         raise LogFormatError(f"{path}: empty log: expected a header line")
     duplicates = sorted({name for name in header if header.count(name) > 1 and name})
@@ -199,10 +227,12 @@ def _read_freewrist_mcap(path: Path) -> _Table:
 
     try:
         data = logs.read_mcap(path)
-    except ValueError as error:
-        raise LogFormatError(str(error)) from None
+    except ValueError as error:  # read_mcap's own (naming the file), or a message's JSON or UTF-8 (naming nothing)
+        if str(error).startswith(str(path)):
+            raise LogFormatError(_one_line(error)) from None
+        raise LogFormatError(f"{path}: not a readable freewrist MCAP log: {_one_line(error)}") from None
     except Exception as error:  # the mcap library's own errors on a corrupt file
-        raise LogFormatError(f"{path}: not a readable MCAP file: {error}") from None
+        raise LogFormatError(f"{path}: not a readable MCAP file: {_one_line(error)}") from None
     data.pop("events", None)
     n = len(data["t"])
     return _Table(path, "mcap", data, [f"message {k + 1} of /freewrist/tick" for k in range(n)],
@@ -215,16 +245,27 @@ def _read_ros2(path: Path, topic) -> _Table:
     try:
         data = logs.read_ros2_bag(path, topic)
     except ValueError as error:
-        raise LogFormatError(str(error)) from None
+        if str(error).startswith(str(path)):
+            raise LogFormatError(_one_line(error)) from None
+        raise LogFormatError(f"{path}: not a readable ROS 2 bag: {_one_line(error)}") from None
     except ImportError:
         raise
     except Exception as error:  # rosbags' own errors on a damaged bag
-        raise LogFormatError(f"{path}: not a readable ROS 2 bag: {error}") from None
+        raise LogFormatError(f"{path}: not a readable ROS 2 bag: {_one_line(error)}") from None
     n = len(data["t_ns"])
     defaults = {"t": "t_ns"}
     defaults.update({f"q{i}": f"joint{i}" for i in range(1, 7)})
     return _Table(path, "ros2", data, [f"JointState message {k + 1}" for k in range(n)],
                   "the JointState topic", defaults, time_unit="ns")
+
+
+def _one_line(error, limit: int = 300) -> str:
+    """A library's message on one line (YAML's quotes the file over several), at most limit characters, with
+    its type when it says little by itself (a KeyError's is the key)."""
+    text = " ".join(str(error).split())
+    if len(text) > limit:
+        text = text[:limit] + " ..."
+    return text if len(text) > 30 else f"{type(error).__name__}: {text}".rstrip(": ")
 
 
 def _is_ros2_bag(path: Path) -> bool:
@@ -239,7 +280,7 @@ def _mcap_is_freewrist(path: Path) -> bool:
         with open(path, "rb") as f:
             summary = mcap_reader.make_reader(f).get_summary()
     except Exception as error:
-        raise LogFormatError(f"{path}: not a readable MCAP file: {error}") from None
+        raise LogFormatError(f"{path}: not a readable MCAP file: {_one_line(error)}") from None
     topics = {c.topic for c in summary.channels.values()} if summary else set()
     return "/freewrist/tick" in topics
 
@@ -304,6 +345,10 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
     5 m, joints beyond their limits, W faster than 5 m/s, a replay of more than
     10 million samples) is refused with a LogFormatError naming the column and
     the value."""
+    if isinstance(path, str) and not path:
+        raise LogFormatError("the log's path is empty")
+    if "\x00" in str(path):
+        raise LogFormatError(f"{str(path)!r}: a path with a NUL byte")
     path = Path(path)
     if angle_unit not in ANGLE_UNITS:
         raise ValueError(f"--angle-unit: {angle_unit!r}: expected one of {', '.join(ANGLE_UNITS)}")
@@ -313,9 +358,11 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
         raise ValueError(f"mapping: {', '.join(unknown)}: not one of {', '.join(CANONICAL_COLUMNS)}")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file or folder")
+    if not path.is_dir() and not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO blocks in open(), /dev/zero never ends
+        raise LogFormatError(f"{path}: not a regular file (a FIFO, a device?): a log is a file or a ROS 2 bag folder")
     if _is_ros2_bag(path):
         table = _read_ros2(path, topic)
-    elif path.suffix == ".mcap":
+    elif path.suffix == ".mcap" and not path.is_dir():
         if _mcap_is_freewrist(path):
             table = _read_freewrist_mcap(path)
         else:
@@ -345,6 +392,12 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
             f"{table.path}: {table.header_where}: the header must name the columns t, W_x, W_y, W_z, T_x, T_y, T_z "
             f"(metres) or t, q1..q6 (radians), or --map them; missing column(s): {', '.join(missing)}"
             + (f" (the log has: {have})" if table.format != "csv" else ""))
+    used = {}
+    for name in [TIME_COLUMN] + data_columns:  # one source column for two of them is a --map mistake
+        if names[name] in used and names[name] in table.columns:
+            raise LogFormatError(f"{table.path}: --map: column {names[name]!r} would be both {used[names[name]]} and "
+                                 f"{name}")
+        used[names[name]] = name
     if TIME_COLUMN not in present:
         raise LogFormatError(f"{table.path}: {table.header_where}: missing column(s): {names[TIME_COLUMN]} (time)"
                              + ("" if names[TIME_COLUMN] == TIME_COLUMN else " (as t)"))
@@ -451,6 +504,13 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
             f" max {source_period['max'] * 1e3:.3g} ms), not the estimators' {period_s * 1e3:g} ms"
         )
         if resample:
+            gap = int(np.argmax(dt))
+            if dt[gap] > MAX_RESAMPLE_GAP_S:
+                raise LogFormatError(
+                    f"{table.path}: {table.where[gap + 1]}, column {t_source!r}: a gap of {dt[gap]:.3g} s since "
+                    f"{table.where[gap]} (read as {unit}): resampling to {period_s * 1e3:g} ms would invent "
+                    f"{dt[gap] / period_s:.3g} samples across it (at most {MAX_RESAMPLE_GAP_S:g} s): split the log, "
+                    "or --no-resample keeps the samples as recorded")
             n = int(np.floor(span / period_s + 1e-9)) + 1
             if n < 2:
                 raise LogFormatError(f"{table.path}: the log lasts {span:.3g} s: shorter than two {period_s} s periods")

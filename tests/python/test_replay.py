@@ -403,3 +403,142 @@ def test_cli_argument_errors(tmp_path, capsys):
     assert code == 2 and "AdaptiveLeverArmEstimator.J0" in stderr
     code, _, stderr = run_cli(["replay", str(tmp_path / "missing.csv")], capsys)
     assert code == 2 and "missing.csv" in stderr
+
+
+# ------------------------------------------------------------------ hostile logs (the campaign's replay family)
+
+SAMPLES = Path(__file__).resolve().parents[1] / "data" / "logs"
+
+
+@pytest.mark.parametrize("special", ["fifo", "dev_zero", "dev_null"])
+def test_what_is_not_a_regular_file_is_refused_not_read_forever(tmp_path, capsys, special):
+    """A FIFO blocked in open(), /dev/zero was read without end (the campaign's hangs)."""
+    import os
+
+    if special == "fifo":
+        path = tmp_path / "log.csv"
+        os.mkfifo(path)
+    else:
+        path = Path("/dev/zero" if special == "dev_zero" else "/dev/null")
+    with pytest.raises(replay.LogFormatError, match=f"{path}: not a regular file"):
+        replay.read_log(path)
+    code, _, stderr = run_cli(["replay", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys)
+    assert code == 2 and "not a regular file" in stderr and not (tmp_path / "o").exists()
+
+
+def test_an_empty_path_or_a_nul_in_it_is_refused_naming_it(tmp_path, monkeypatch):
+    """An empty path was the current folder (read as a ROS 2 bag if it held a metadata.yaml);
+    a NUL byte was printed raw into the message."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(replay.LogFormatError, match="the log's path is empty"):
+        replay.read_log("")
+    with pytest.raises(replay.LogFormatError, match=r"'log\\x00.csv': a path with a NUL byte") as info:
+        replay.read_log("log\x00.csv")
+    assert "\x00" not in str(info.value)
+
+
+def corrupt_mcap_message(tmp_path):
+    """rt_demo.mcap with one /freewrist/tick message's JSON broken (the file itself readable)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    path = tmp_path / "broken.mcap"
+    with open(SAMPLES / "rt_demo.mcap", "rb") as f_in, open(path, "wb") as f_out:
+        writer = Writer(f_out)
+        writer.start()
+        schemas, channels, ticks = {}, {}, 0
+        for schema, channel, message in make_reader(f_in).iter_messages():
+            if schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding,
+                                                               schemas[schema.id])
+            data = message.data
+            if channel.topic == "/freewrist/tick":
+                ticks += 1
+                if ticks == 5:
+                    data = data[:40] + b"\xb6" + data[41:]
+            writer.add_message(channels[channel.id], message.log_time, data, message.publish_time)
+        writer.finish()
+    return path
+
+
+def test_a_corrupt_mcap_message_is_refused_naming_the_file(tmp_path, capsys):
+    """json.loads' and UTF-8's own errors came through without the file ("Expecting ',' delimiter: ...")."""
+    path = corrupt_mcap_message(tmp_path)
+    with pytest.raises(replay.LogFormatError, match=r"broken.mcap: not a readable freewrist MCAP log: .*utf-8"):
+        replay.read_log(path)
+    code, _, stderr = run_cli(["replay", str(path), "--out", str(tmp_path / "o"), "--no-plot"], capsys)
+    assert code == 2 and "broken.mcap" in stderr
+
+
+def test_a_damaged_bag_is_refused_in_one_line(tmp_path, capsys):
+    """A metadata.yaml that YAML cannot parse: the parser's message spans lines (the file's text quoted)."""
+    import shutil
+
+    bag = tmp_path / "bag"
+    shutil.copytree(SAMPLES / "ros2_joint_states", bag)
+    (bag / "metadata.yaml").write_text((bag / "metadata.yaml").read_text() + "\nlong = \"aaaa\"\n")
+    with pytest.raises(replay.LogFormatError) as info:
+        replay.read_log(bag)
+    assert str(bag) in str(info.value) and "\n" not in str(info.value)
+    code, _, stderr = run_cli(["replay", str(bag), "--out", str(tmp_path / "o"), "--no-plot"], capsys)
+    assert code == 2 and stderr.count("\n") == 1 and stderr.startswith("freewrist replay: error: ")
+
+
+def test_a_byte_that_is_not_utf8_is_named_by_its_line(tmp_path):
+    """The error said 'line 0' (the csv reader's count before the decoder's block failed)."""
+    path, *_ = positions_log(tmp_path, n=2000)
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    lines[1500] = lines[1500][:5] + b"\xff" + lines[1500][5:]
+    path.write_bytes(b"\n".join(lines))
+    with pytest.raises(replay.LogFormatError, match=r"log.csv: line 1501: .*not UTF-8.* 0xff"):
+        replay.read_log(path)
+
+
+def test_a_gap_is_not_resampled_into_millions_of_invented_samples(tmp_path, capsys):
+    """Four rows with a 9e4 s gap were resampled to 9 000 001 samples (3.9 GB, 13 s) of a straight line."""
+    path = tmp_path / "gap.csv"
+    path.write_text(GOOD_HEADER + "\n" + "\n".join(good_rows(3)) + "\n90000,0.002,0,0,0.002,0.25,0\n")
+    with pytest.raises(replay.LogFormatError,
+                       match=r"gap.csv: line 5, column 't': a gap of 9e\+04 s since line 4 .*--no-resample"):
+        replay.read_log(path)
+    log = replay.read_log(path, resample=False)  # as recorded, with the warning
+    assert len(log) == 4 and not log.resampled
+    # a pause within the bound is still resampled (the sample logs' 40 ms steps, a 1 s pause)
+    path.write_text(GOOD_HEADER + "\n" + "\n".join(good_rows(3)) + "\n1.02,0.002,0,0,0.002,0.25,0\n")
+    assert replay.read_log(path).resampled
+
+
+@pytest.mark.parametrize("items,message", [
+    (["t=t", "t=t_wake"], r"--map: 't' is mapped twice \('t', 't_wake'\)"),
+    (["W_x=T_x"], r"--map: column 'T_x' would be both W_x and T_x"),
+    (["t=W_x"], r"--map: column 'W_x' would be both t and W_x"),
+])
+def test_a_mapping_that_names_a_column_twice_is_refused(tmp_path, capsys, items, message):
+    """The last of two --map t=... won silently; one column could be both W_x and T_x."""
+    with pytest.raises(ValueError, match=message):
+        replay.read_log(SAMPLES / "rt_demo.csv", mapping=replay.parse_mapping(items))
+    argv = ["replay", str(SAMPLES / "rt_demo.csv"), "--out", str(tmp_path / "o"), "--no-plot"]
+    code, _, stderr = run_cli(argv + [a for item in items for a in ("--map", item)], capsys)
+    assert code == 2 and "--map" in stderr and not (tmp_path / "o").exists()
+
+
+def test_a_long_comment_is_a_comment(tmp_path):
+    """A comment line over the csv module's 128 KiB field limit refused the log ("field larger than field
+    limit"); the line numbers after comments stay the file's."""
+    path, t, *_ = positions_log(tmp_path, n=100)
+    lines = path.read_text().splitlines()
+    lines.insert(2, "# " + "x" * 300_000)
+    lines[50] = lines[50].replace(",", ",abc,", 1)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(replay.LogFormatError, match=r"line 51: expected 7 columns"):
+        replay.read_log(path)
+    del lines[50]
+    path.write_text("\n".join(lines) + "\n")
+    assert replay.read_log(path, resample=False).source_samples == len(t) - 1
+    lines.append(",".join(["1" * 300_000] + ["0"] * 6))  # a field that long is still refused, named by its line
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(replay.LogFormatError, match=rf"line {len(lines)}: field larger than field limit"):
+        replay.read_log(path)
