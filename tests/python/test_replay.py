@@ -542,3 +542,11 @@ def test_a_long_comment_is_a_comment(tmp_path):
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(replay.LogFormatError, match=rf"line {len(lines)}: field larger than field limit"):
         replay.read_log(path)
+
+
+def test_a_mapped_column_that_is_not_there_is_refused(tmp_path):
+    """--map T_z=w_x on a log with W, T and q1..q6 was replayed from the joints, the mapping unsaid."""
+    with pytest.raises(replay.LogFormatError, match=r"rt_demo.csv: line 2: --map: missing column\(s\): w_x \(as T_z\)"):
+        replay.read_log(SAMPLES / "rt_demo.csv", mapping={"T_z": "w_x"})
+    with pytest.raises(replay.LogFormatError, match=r"--map: missing column\(s\): joint7 \(as q1\) \(the log has: "):
+        replay.read_log(SAMPLES / "ros2_joint_states", mapping={"q1": "joint7"})
