@@ -17,7 +17,18 @@ case that fails is reproduced by its (seed, index). Families:
           values accepted as the value asked for;
   rt      `freewrist-rt` as a subprocess with hostile options and files:
           exit 2 naming the option or file, or a short session that ends
-          with its documented code (0, 3, 6, 7), never a signal or a hang.
+          with its documented code (0, 3, 6, 7), never a signal or a hang;
+  replay  `freewrist replay` as a subprocess and read_log/run_replay in the
+          worker, on the sample logs of tests/data/logs mutated (CSV: cut
+          lines, extra and missing columns, swapped and renamed headers,
+          hostile cells, gaps, time backwards or repeated, every time unit
+          given, wrong, named or detected, degrees and radians, W == T,
+          non-UTF-8 bytes, NUL, empty, header only, 2 MiB+, long lines; MCAP:
+          bit flips, truncation, wrong topics; the ROS 2 bag: its .db3 and
+          metadata.yaml damaged), special paths, and hostile --map,
+          --time-unit, --angle-unit, --topic: exit 2 with one error line
+          naming the file or the option and nothing written, or statistics
+          of finite numbers in whole JSON (the API's outcome the CLI's).
 
 Every case runs in a worker process that reports each outcome as it goes:
 a worker that dies is a crash of the case it was running, one silent for
@@ -444,31 +455,526 @@ def run_rt_case(rng: np.random.Generator, tmp: Path) -> tuple[str, str]:
     except subprocess.TimeoutExpired:
         return "hang", f"{argv}"
     stderr = out.stderr.decode("utf-8", "replace")
-    if out.returncode < 0:
-        return "crash", f"{argv}: signal {-out.returncode}"
-    if out.returncode == 2:
-        if valid and option not in ("--tip-move",):
-            return "unclear", f"{argv}: a valid value refused: {stderr[-200:]}"
-        named = option in stderr or (option == "--scenario" and text in stderr)
-        if option in ("--backend",) and "backend" in stderr:
-            named = True
-        return ("refused" if named else "unclear"), f"{argv}: {stderr.strip()[:160]}"
-    if out.returncode in (0, 3, 6, 7):
-        if not valid and option != "--tip-move":
-            return "accepted_invalid", f"{argv}: exit {out.returncode}"
+    names = [option] + ([text] if option == "--scenario" else []) + (["backend"] if option == "--backend" else [])
+
+    def whole_summary():
         try:
             summary = json.loads(json_path.read_text())
         except (OSError, ValueError):
-            return "half_written", f"{argv}: exit {out.returncode} but no whole JSON summary"
+            return "half_written", f"exit {out.returncode} but no whole JSON summary"
         if summary.get("exit_code") != out.returncode:
-            return "half_written", f"{argv}: JSON says {summary.get('exit_code')}, exit {out.returncode}"
-        return "accepted", f"{argv}: exit {out.returncode}"
-    return "unclear", f"{argv}: exit {out.returncode}: {stderr[-200:]}"
+            return "half_written", f"JSON says {summary.get('exit_code')}, exit {out.returncode}"
+        return None
+
+    outcome, why = classify_exit(out.returncode, stderr, names=names, valid=None if option == "--tip-move" else valid,
+                                 accepted_codes=(0, 3, 6, 7), check_accepted=whole_summary)
+    return outcome, f"{argv}: {why}"
+
+
+def classify_exit(returncode: int, message: str, names, valid, refused_code: int = 2, accepted_codes=(0,),
+                  check_accepted=None, check_refused=None) -> tuple[str, str]:
+    """The outcome of a command (the rt and replay families), from its exit
+    code and what it printed. A signal is a crash; a Python traceback, an
+    unexpected exit code, or a refusal whose message names none of names (the
+    option, the file) unclear; a refusal of a valid input unclear, an
+    acceptance of an invalid one accepted_invalid (valid None: either may be
+    right). check_accepted / check_refused: a callable returning None when the
+    outputs are right, else (outcome, why) (half_written, accepted_invalid)."""
+    if returncode < 0:
+        return "crash", f"signal {-returncode}"
+    if "Traceback (most recent call last)" in message:
+        return "unclear", f"exit {returncode} with a traceback: {message.strip()[-200:]}"
+    if returncode == refused_code:
+        if valid is True:
+            return "unclear", f"a valid input refused: {message.strip()[-200:]}"
+        if not any(name and name in message for name in names):
+            return "unclear", f"the message names none of {names}: {message.strip()[-200:]}"
+        found = check_refused() if check_refused else None
+        return found or ("refused", message.strip()[-160:])
+    if returncode in accepted_codes:
+        if valid is False:
+            return "accepted_invalid", f"exit {returncode}: {message.strip()[-160:]}"
+        found = check_accepted() if check_accepted else None
+        return found or ("accepted", f"exit {returncode}")
+    return "unclear", f"exit {returncode}: {message.strip()[-200:]}"
+
+
+# ---------------------------------------------------------------- freewrist replay
+
+LOG_DIR = ROOT / "tests" / "data" / "logs"
+HOSTILE_CELLS = ["nan", "NaN", "inf", "-inf", "Infinity", "1e308", "-1e308", "1e400", "-1e400", "1e-320", "",
+                 " ", "abc", "0x10", "1_000", "+", "1e", "--", "1,5", "\"0.1\"", "None", "\u0661", "0" * 400]
+REPLAY_OPTION_VALUES = ["", " ", "S", "sec", "seconds", "msec", "µs", "n", "deg ", "degree", "radians", "RAD",
+                        "--", "nan", "0", "s,ms", "\x7f", "x" * 300]
+TIME_SCALES = {"s": 1.0, "ms": 1e3, "us": 1e6, "ns": 1e9}
+
+
+class ReplaySamples:
+    """The sample logs of tests/data/logs, split into comments, header and rows
+    (once per worker), and the true SI values of the columns the cases check."""
+
+    def __init__(self, tmp: Path):
+        self.csv = {}
+        for name in ("rt_demo.csv", "joints_ns_deg.csv"):
+            lines = (LOG_DIR / name).read_text(encoding="utf-8").splitlines()
+            comments = [line for line in lines if line.startswith("#")]
+            body = [line for line in lines if line and not line.startswith("#")]
+            self.csv[name] = (comments, body[0].split(","), [line.split(",") for line in body[1:]])
+        self.mcap = {name: (LOG_DIR / name).read_bytes() for name in ("rt_demo.mcap", "sim_session.mcap")}
+        self.bag = LOG_DIR / "ros2_joint_states"
+        from freewrist import replay
+
+        self.true_speed = {}  # W's fastest step in each CSV sample, m/s (the checks of a wrong time unit)
+        for name, angle in (("rt_demo.csv", "rad"), ("joints_ns_deg.csv", "deg")):
+            log = replay.read_log(LOG_DIR / name, resample=False, angle_unit=angle)
+            self.true_speed[name] = float(np.max(np.linalg.norm(np.diff(log.O_W, axis=0), axis=1) / np.diff(log.t)))
+        self.wrong_topic_mcap = tmp / "wrong_topic.mcap"
+        if not self.wrong_topic_mcap.exists():
+            from mcap.reader import make_reader
+            from mcap.writer import Writer
+
+            with open(LOG_DIR / "rt_demo.mcap", "rb") as f_in, open(self.wrong_topic_mcap, "wb") as f_out:
+                writer = Writer(f_out)
+                writer.start(profile="", library="hostile campaign")
+                schemas, channels = {}, {}
+                for schema, channel, message in make_reader(f_in).iter_messages():
+                    if schema.id not in schemas:
+                        schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+                    if channel.id not in channels:
+                        channels[channel.id] = writer.register_channel(channel.topic.replace("freewrist", "fw"),
+                                                                       channel.message_encoding, schemas[schema.id])
+                    writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+                writer.finish()
+
+
+def csv_text(comments, header, rows) -> bytes:
+    return "\n".join(comments + [",".join(header)] + [",".join(row) for row in rows]).encode("utf-8") + b"\n"
+
+
+def replay_csv_case(rng: np.random.Generator, samples: ReplaySamples, path: Path):
+    """A mutated sample CSV: (kind, bytes, extra argv, must) where must is
+    "refuse", "accept" or None (either, the outputs checked), and the facts the
+    checks of an accepted log need (the true duration in s, the joints' true
+    unit)."""
+    name = str(rng.choice(list(samples.csv)))
+    comments, header, rows = samples.csv[name]
+    header, rows = list(header), [list(row) for row in rows]
+    joints = name == "joints_ns_deg.csv"  # t_ns, q1..q6 in degrees; rt_demo.csv: t (s), W, T (m) and q1..q6 (rad)
+    extra = ["--angle-unit", "deg"] if joints else []
+    used = ["t_ns"] + [f"q{i}" for i in range(1, 7)] if joints else ["t", "W_x", "W_y", "W_z", "T_x", "T_y", "T_z"]
+    facts = {"source": name, "angle": "deg" if joints else "rad", "given_angle": "deg" if joints else "rad"}
+    kind = str(rng.choice(["identity", "truncate_line", "extra_column", "missing_column", "swap_header",
+                           "rename_header", "cell", "gap", "non_monotonic", "duplicate_row", "time_unit",
+                           "angle_unit", "w_is_t", "non_utf8", "nul", "empty", "header_only", "huge", "long_line",
+                           "binary", "crlf", "no_newline"]))
+    must = None
+    k = int(rng.integers(len(rows)))
+    if kind == "identity":
+        must = "accept"
+    elif kind == "truncate_line":
+        line = ",".join(rows[k])
+        rows[k] = line[:int(rng.integers(len(line)))].split(",")
+    elif kind == "extra_column":
+        if rng.random() < 0.5:
+            rows[k].insert(int(rng.integers(len(rows[k]) + 1)), str(rng.choice(["0", "1.5", "x", ""])))
+            must = "refuse"
+        else:  # a whole new column, named: accepted as an unused one
+            at = int(rng.integers(len(header) + 1))
+            header.insert(at, "extra")
+            for row in rows:
+                row.insert(at, "0")
+            must = "accept"
+    elif kind == "missing_column":
+        j = int(rng.integers(len(header)))
+        if rng.random() < 0.5:
+            del rows[k][j]
+            must = "refuse"
+        else:
+            dropped = header.pop(j)
+            for row in rows:
+                del row[j]
+            must = "refuse" if dropped in used and (joints or dropped == "t") else None  # rt_demo.csv: q1..q6
+    elif kind == "swap_header":
+        i, j = (int(v) for v in rng.choice(len(header), size=2, replace=False))
+        header[i], header[j] = header[j], header[i]
+    elif kind == "rename_header":
+        j = int(rng.integers(len(header)))
+        was = header[j]
+        header[j] = str(rng.choice(["", "T", "w_x", was.upper(), was + " ", "\u00e9", was + "_s", "t_ms", "#x"]))
+        if was in used[:1] and header[j].strip() not in (was, "t_s" if was == "t" else "t_ns"):
+            must = None if header[j] in ("t_ms", "t_s") else "refuse"  # t in another unit: read, or refused
+        elif was in used[1:] and header[j].strip() != was:
+            must = "refuse" if joints else None  # rt_demo.csv holds q1..q6 too: replayed from the joints
+    elif kind == "cell":
+        column = str(rng.choice(used)) if rng.random() < 0.7 else str(rng.choice(header))
+        j = header.index(column)
+        value = str(rng.choice(HOSTILE_CELLS))
+        rows[k][j] = value
+        try:
+            finite = math.isfinite(float(value.strip('"')))  # a quoted cell is its text (CSV)
+        except ValueError:
+            finite = False
+        if column in used and (not finite or (not joints and column != "t" and abs(float(value.strip('"'))) > 5.0)):
+            must = "refuse"
+        kind = f"cell {column}={value[:20]!r} row {k}"
+    elif kind == "gap":
+        gap = float(rng.choice([0.02, 0.5, 1.5, 60.0, 3600.0, 9000.0, 1e5, 1e9, 1e300]))
+        j = header.index(used[0])
+        scale = 1e9 if joints else 1.0
+        for row in rows[k + 1:]:
+            value = float(row[j]) + gap * scale  # 1e300 s in ns: inf, written as such
+            row[j] = str(int(value)) if joints and math.isfinite(value) else repr(value)
+        kind = f"gap {gap:g} s after row {k}"
+    elif kind == "non_monotonic":
+        i = min(k, len(rows) - 2)
+        j = header.index(used[0])
+        rows[i][j], rows[i + 1][j] = rows[i + 1][j], rows[i][j]
+        must = "refuse"
+    elif kind == "duplicate_row":
+        rows.insert(k, list(rows[k]))
+        must = "refuse"
+    elif kind == "time_unit":
+        unit = str(rng.choice(list(TIME_SCALES)))
+        j = header.index(used[0])
+        for row in rows:
+            seconds = float(row[j]) * (1e-9 if joints else 1.0)
+            row[j] = repr(seconds * TIME_SCALES[unit]) if unit != "ns" else str(int(round(seconds * 1e9)))
+        how = str(rng.choice(["given", "wrong", "named", "detected"]))
+        header[j] = "t"
+        if how == "given":
+            extra += ["--time-unit", unit]
+            must = "accept"
+        elif how == "wrong":
+            wrong = str(rng.choice([u for u in TIME_SCALES if u != unit]))
+            extra += ["--time-unit", wrong]
+            facts["time_factor"] = TIME_SCALES[unit] / TIME_SCALES[wrong]  # the duration read / the true one
+            facts["true_speed_m_s"] = samples.true_speed[name]
+        elif how == "named":
+            header[j] = f"t_{unit}"
+            must = "accept"
+        else:
+            must = "accept"  # the samples' periods (40 ms, 10 ms) are detected in every unit
+        kind = f"time in {unit}, {how}"
+    elif kind == "angle_unit":
+        if not joints:
+            name, joints = "joints_ns_deg.csv", True
+            comments, header, rows = samples.csv[name]
+            header, rows = list(header), [list(row) for row in rows]
+            facts["source"] = name
+        to = str(rng.choice(["deg", "rad"]))
+        if to == "rad":
+            for row in rows:
+                for i in range(1, 7):
+                    row[header.index(f"q{i}")] = repr(math.radians(float(row[header.index(f"q{i}")])))
+        given = str(rng.choice(["deg", "rad", "none"]))
+        extra = [] if given == "none" else ["--angle-unit", given]
+        facts.update(angle=to, given_angle="rad" if given == "none" else given)
+        # The samples' -90 deg is no radian: degrees read as radians must be refused; radians read as
+        # degrees are small angles, as plausible as any (nothing to see).
+        must = {("deg", "rad"): "refuse", ("rad", "deg"): None}.get((to, facts["given_angle"]), "accept")
+        kind = f"angles in {to}, --angle-unit {given}"
+    elif kind == "w_is_t":
+        if joints:
+            return replay_csv_case(rng, samples, path)
+        which = str(rng.choice(["first", "all"]))
+        for row in rows[:1] if which == "first" else rows:
+            for axis in "xyz":
+                row[header.index(f"T_{axis}")] = row[header.index(f"W_{axis}")]
+        must = "refuse"
+        kind = f"w_is_t {which}"
+    data = csv_text(comments, header, rows)
+    if kind == "non_utf8":
+        i = int(rng.integers(len(data) + 1))
+        data = data[:i] + bytes(rng.choice([b"\xff", b"\xc3\x28", b"\xed\xa0\x80", b"\x80", b"\xfe\xfe"])) + data[i:]
+        must = "refuse"
+    elif kind == "nul":
+        i = int(rng.integers(len(data) + 1))
+        data = data[:i] + b"\x00" + data[i:]
+    elif kind == "empty":
+        data, must = b"", "refuse"
+    elif kind == "header_only":
+        data, must = csv_text(comments, header, []), "refuse"
+    elif kind == "huge":
+        if rng.random() < 0.5:  # a 2 MiB+ comment
+            data = data + b"# " + b"x" * int(rng.integers(2 << 20, 3 << 20)) + b"\n"
+            must = "accept"
+        else:  # the rows repeated, on in time, past 2 MiB
+            j = header.index(used[0])
+            span = (float(rows[-1][j]) - float(rows[0][j])) + float(rows[1][j]) - float(rows[0][j])
+            more = []
+            for copy in range(1, (2 << 20) // len(data) + 2):
+                for row in rows:
+                    row = list(row)
+                    value = float(row[j]) + copy * span
+                    row[j] = str(int(value)) if joints else repr(value)
+                    more.append(row)
+            data = csv_text(comments, header, rows + more)
+            # W jumps back at each copy's start: refused (speed) or accepted, either way the outputs checked
+    elif kind == "long_line":
+        length = int(rng.integers(1000, 1 << 20))
+        if rng.random() < 0.5:
+            data = data + b"# " + b"y" * length + b"\n"
+            must = "accept"
+        else:
+            cells = [b"1" * length] + [b"0"] * (len(header) - 1)
+            data = data + b",".join(cells) + b"\n"
+            must = "refuse"
+        kind = f"long_line {length}"
+    elif kind == "binary":
+        data, must = rng.bytes(int(rng.integers(1, 4096))), None
+    elif kind == "crlf":
+        data, must = data.replace(b"\n", b"\r\n"), "accept"
+    elif kind == "no_newline":
+        data, must = data.rstrip(b"\n"), "accept"
+    path.write_bytes(data)
+    return f"{name} {kind}", extra, must, facts
+
+
+def replay_case(rng: np.random.Generator, samples: ReplaySamples, tmp: Path):
+    """(what, LOG path, extra argv, must, facts) for one case."""
+    family = str(rng.choice(["csv", "csv", "csv", "csv", "mcap", "bag", "special", "options"]))
+    if family == "csv":
+        path = tmp / "case.csv"
+        what, extra, must, facts = replay_csv_case(rng, samples, path)
+        return what, str(path), extra, must, facts
+    if family == "mcap":
+        name = str(rng.choice(list(samples.mcap)))
+        data = bytearray(samples.mcap[name])
+        kind = str(rng.choice(["flip", "truncate", "wrong_topic", "identity", "as_csv", "garbage_tail"]))
+        path = tmp / ("case.csv" if kind == "as_csv" else "case.mcap")
+        must = None
+        if kind == "flip":
+            for _ in range(int(rng.integers(1, 10))):
+                data[int(rng.integers(len(data)))] ^= 1 << int(rng.integers(8))
+        elif kind == "truncate":
+            data = data[:int(rng.integers(len(data)))]
+            must = "refuse"  # the summary and the footer are gone
+        elif kind == "wrong_topic":
+            data, must = bytearray(samples.wrong_topic_mcap.read_bytes()), "refuse"
+        elif kind == "identity":
+            must = "accept"
+        elif kind == "as_csv":
+            must = "refuse"
+        else:
+            data += rng.bytes(int(rng.integers(1, 512)))
+        path.write_bytes(bytes(data))
+        return f"{name} {kind}", str(path), [], must, {"source": name}
+    if family == "bag":
+        import shutil
+
+        bag = tmp / "bag"
+        shutil.rmtree(bag, ignore_errors=True)
+        shutil.copytree(samples.bag, bag)
+        kind = str(rng.choice(["flip_db3", "truncate_db3", "empty_db3", "no_db3", "metadata", "no_metadata",
+                               "topic", "map", "identity", "db3_path"]))
+        db3, metadata = bag / "ros2_joint_states.db3", bag / "metadata.yaml"
+        extra, must, path = [], None, bag
+        if kind == "flip_db3":
+            data = bytearray(db3.read_bytes())
+            for _ in range(int(rng.integers(1, 10))):
+                data[int(rng.integers(len(data)))] ^= 1 << int(rng.integers(8))
+            db3.write_bytes(bytes(data))
+        elif kind == "truncate_db3":
+            db3.write_bytes(db3.read_bytes()[:int(rng.integers(db3.stat().st_size))])
+        elif kind == "empty_db3":
+            db3.write_bytes(b"")
+            must = "refuse"
+        elif kind == "no_db3":
+            db3.unlink()
+            must = "refuse"
+        elif kind == "metadata":
+            kind_m, data = mutate(rng, metadata.read_bytes(), "metadata")
+            metadata.write_bytes(data)
+            kind = f"metadata {kind_m}"
+        elif kind == "no_metadata":
+            metadata.unlink()
+            must = "refuse"
+        elif kind == "topic":
+            extra, must = ["--topic", str(rng.choice(["/nope", "", "/joint_states ", "joint_states"]))], "refuse"
+        elif kind == "map":
+            extra = ["--map", f"q{int(rng.integers(1, 7))}={rng.choice(['joint7', 'joint1', '', 'JOINT2', 'q1'])}"]
+        elif kind == "identity":
+            must = "accept"
+        else:
+            path = db3
+            must = "accept"
+        return f"ros2 bag {kind} {extra}", str(path), extra, must, {"source": "ros2_joint_states"}
+    if family == "special":
+        paths = special_paths(tmp)
+        paths.pop("dev_full")
+        paths.update({"empty_db3_name": str(tmp / "nope.db3"), "dot_mcap_directory": str(tmp / "d.mcap")})
+        (tmp / "d.mcap").mkdir(exist_ok=True)
+        name = str(rng.choice(sorted(paths)))
+        return f"special {name}", paths[name], [], "refuse", {}
+    # hostile option values on the valid positions log
+    path = str(LOG_DIR / "rt_demo.csv")
+    option = str(rng.choice(["--map", "--map", "--time-unit", "--angle-unit", "--topic"]))
+    must = "refuse"
+    if option == "--map":
+        form = str(rng.choice(["unknown_name", "unknown_column", "no_equals", "duplicate_name", "same_column",
+                               "identity", "empty"]))
+        if form == "unknown_name":
+            extra = ["--map", f"{rng.choice(['q9', 'W', 'x', 'T_w', 'time', 'Q1'])}=t"]
+        elif form == "unknown_column":
+            extra = ["--map", f"{rng.choice(['t', 'W_x', 'T_z', 'q3'])}={rng.choice(['nope', 'w_x', 'W_x '])}"]
+            must = "refuse"
+        elif form == "no_equals":
+            extra = ["--map", str(rng.choice(["t", "=t", "t=", "=", "t==", ""]))]
+            must = None if extra[1] == "t==" else "refuse"
+        elif form == "duplicate_name":
+            extra = ["--map", "t=t", "--map", f"t={rng.choice(['t_wake', 'W_x', 'latency_us'])}"]
+        elif form == "same_column":
+            a, b = (str(v) for v in rng.choice(["W_x", "W_y", "T_x", "T_z", "t"], size=2, replace=False))
+            extra = ["--map", f"{a}={b}"]
+        elif form == "identity":
+            extra, must = ["--map", "t=t", "--map", "W_x=W_x"], "accept"
+        else:
+            extra = ["--map=" + str(rng.choice(REPLAY_OPTION_VALUES))]
+        what = f"--map {form} {extra}"
+    else:
+        value = str(rng.choice(REPLAY_OPTION_VALUES + (["s", "ms", "us", "ns"] if option == "--time-unit" else [])
+                               + (["rad", "deg"] if option == "--angle-unit" else [])))
+        extra = [f"{option}={value}"]
+        if option == "--time-unit" and value in TIME_SCALES:
+            must = "accept" if value == "s" else None
+        if option == "--angle-unit" and value in ("rad", "deg"):
+            must = None  # the log's q1..q6 are extras beside W and T
+        if option == "--topic":
+            must = None  # a CSV log has no topic
+        what = f"{option} {value!r}"
+    return what, path, extra, must, {"source": "rt_demo.csv"}
+
+
+def finite_json(text: str):
+    """The document, or None when it is not whole JSON of finite numbers."""
+    def refuse(constant):
+        raise ValueError(constant)
+    try:
+        document = json.loads(text, parse_constant=refuse)
+    except ValueError:
+        return None
+
+    def walk(value):
+        if isinstance(value, dict):
+            return all(walk(v) for v in value.values())
+        if isinstance(value, list):
+            return all(walk(v) for v in value)
+        return not isinstance(value, float) or math.isfinite(value)
+    return document if walk(document) else None
+
+
+def check_replay_document(document, facts) -> tuple[str, str] | None:
+    """What an accepted replay wrote: finite statistics for every estimator,
+    and no implausible log read as plausible (a wrong time or angle unit that
+    the documented checks would see)."""
+    if document is None:
+        return "half_written", "statistics.json is not whole JSON of finite numbers"
+    log = document.get("log", {})
+    if not log.get("samples", 0) >= 2 or not document.get("estimators"):
+        return "accepted_invalid", f"statistics.json with {log.get('samples')} samples"
+    for name, entry in document["estimators"].items():
+        if not all(math.isfinite(entry[part][key]) and entry[part][key] >= 0 for part in ("a_posteriori", "a_priori")
+                   for key in ("mean_mm", "rms_mm", "max_mm")):
+            return "accepted_invalid", f"{name}: statistics {entry['a_posteriori']}"
+    factor = facts.get("time_factor")  # the duration read / the true one (a wrong --time-unit)
+    if factor:
+        from freewrist import replay
+
+        speed = facts["true_speed_m_s"] / factor
+        if speed > replay.MAX_PLAUSIBLE_WRIST_SPEED_M_S or log["duration_s"] > replay.MAX_REPLAY_SAMPLES * replay.PERIOD_S:
+            return "accepted_invalid", f"time read {factor:g}x its duration (W at {speed:.3g} m/s), accepted"
+    if facts.get("angle") == "deg" and facts.get("given_angle") == "rad":
+        return "accepted_invalid", "degrees (joints at -90) accepted as radians"
+    return None
+
+
+def replay_names(path: str, extra) -> list[str]:
+    """What a refusal may name: the file (its name or the whole path; an empty
+    path the word "path"), or an option of the case."""
+    printable = path.replace("\x00", "\\x00")
+    names = [printable, Path(printable).name] if path else ["path"]
+    return [n for n in names if n not in ("", ".")] + [a.split("=")[0] for a in extra if a.startswith("--")]
+
+
+def run_replay_case(rng: np.random.Generator, tmp: Path, samples: ReplaySamples) -> tuple[str, str]:
+    import resource
+    import shutil
+
+    what, path, extra, must, facts = replay_case(rng, samples, tmp)
+    out_dir = tmp / "replay_out"
+    shutil.rmtree(out_dir, ignore_errors=True)
+    estimators = [str(e) for e in rng.choice(["alam", "broyden", "fixed", "rls", "kalman", "leaky-broyden",
+                                              "fulcrum", "tissue-motion"], size=int(rng.integers(1, 3)),
+                                             replace=False)]
+    plot = rng.random() < 0.03
+    valid = {"accept": True, "refuse": False}.get(must)
+    names = replay_names(path, extra)
+
+    def outputs_written():  # a refusal writes nothing
+        left = sorted(p.name for p in out_dir.rglob("*")) if out_dir.exists() else []
+        return ("half_written", f"refused, but left {left}") if left else None
+
+    def outputs_whole():
+        try:
+            text = (out_dir / "statistics.json").read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return "half_written", "exit 0 without statistics.json"
+        found = check_replay_document(finite_json(text), facts)
+        if not found and plot and not (out_dir / "figure7.png").read_bytes().startswith(b"\x89PNG"):
+            return "half_written", "figure7.png is not a PNG"
+        return found
+
+    cli_outcome = None
+    if "\x00" not in path:  # argv cannot hold a NUL byte: the API alone
+        argv = [sys.executable, "-m", "freewrist", "replay", path, "--out", str(out_dir)] + extra + \
+            [a for e in estimators for a in ("--estimator", e)] + ([] if plot else ["--no-plot"])
+
+        def limit_memory():  # a runaway allocation is a MemoryError (a traceback), not the machine's swap
+            resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+
+        try:
+            out = subprocess.run(argv, capture_output=True, timeout=60, cwd=tmp, preexec_fn=limit_memory)
+        except subprocess.TimeoutExpired:
+            return "hang", f"{what}: {argv[3:]}"
+        stderr = out.stderr.decode("utf-8", "replace")
+        errors = [line for line in stderr.splitlines() if line.startswith("freewrist replay: error: ")]
+        message = errors[-1] if len(errors) == 1 else stderr
+        one_line = len(errors) == 1 and stderr.rstrip("\n").endswith(errors[-1])  # nothing after the error line
+        outcome, why = classify_exit(out.returncode, message, names, valid, check_accepted=outputs_whole,
+                                     check_refused=outputs_written)
+        if outcome in BAD:
+            return outcome, f"{what}: cli {argv[4:]}: {why}"
+        if outcome == "refused" and not one_line:
+            return "unclear", f"{what}: cli {argv[4:]}: not one error line: {stderr[-200:]}"
+        cli_outcome = outcome
+    # The same through the Python API (read_log, run_replay, statistics_document), classified alike.
+    from freewrist import replay
+
+    code, message, document = 0, "", None
+    try:
+        mapping = replay.parse_mapping([extra[i + 1] for i, a in enumerate(extra) if a == "--map"]
+                                       + [a.split("=", 1)[1] for a in extra if a.startswith("--map=")])
+        options = dict(a.split("=", 1) if "=" in a else (a, None) for a in extra if a.startswith("--"))
+        for i, a in enumerate(extra):
+            if a.startswith("--") and "=" not in a and i + 1 < len(extra):
+                options[a] = extra[i + 1]
+        log = replay.read_log(path, mapping=mapping, time_unit=options.get("--time-unit"),
+                              angle_unit=options.get("--angle-unit", "rad"), topic=options.get("--topic"))
+        document = finite_json(json.dumps(replay.statistics_document(replay.run_replay(log, estimators))))
+    except (ValueError, OSError) as error:  # LogFormatError is a ValueError
+        code, message = 2, str(error)
+    except Exception as error:  # noqa: BLE001 - any other type is the defect being counted
+        code, message = 1, f"{type(error).__name__}: {error}"
+    outcome, why = classify_exit(code, message, names, valid,
+                                 check_accepted=lambda: check_replay_document(document, facts))
+    if cli_outcome is not None and outcome != cli_outcome and outcome in GOOD:
+        return "unclear", f"{what}: the CLI {cli_outcome}, the API {outcome}: {why}"
+    return outcome, f"{what}: api: {why}"
 
 
 # ---------------------------------------------------------------- the worker and the campaign
 
-FAMILY_WEIGHTS = (("loader", 0.5), ("api", 0.2), ("cli", 0.29), ("rt", 0.01))
+FAMILY_WEIGHTS = (("loader", 0.5), ("api", 0.2), ("cli", 0.27), ("rt", 0.01), ("replay", 0.02))
 
 
 def family_of(seed: int, index: int) -> str:
@@ -486,6 +992,7 @@ def worker(seed: int, start: int, stop: int, progress: Path, results: Path, tmp:
     from freewrist import cli
 
     parser = cli.build_parser()
+    samples = None
     with results.open("a", encoding="utf-8") as out:
         for i in range(start, stop):
             progress.write_text(str(i))
@@ -499,8 +1006,12 @@ def worker(seed: int, start: int, stop: int, progress: Path, results: Path, tmp:
                 outcome, detail = run_api_case(fw, rng, case_dir)
             elif family == "cli":
                 outcome, detail = run_cli_case(parser, rng)
-            else:
+            elif family == "rt":
                 outcome, detail = run_rt_case(rng, case_dir)
+            else:
+                samples = samples or ReplaySamples(tmp)
+                outcome, detail = run_replay_case(rng, case_dir, samples)
+            detail = " ".join(detail.split())[:600]  # one line
             out.write(json.dumps({"i": i, "family": family, "outcome": outcome, "detail": detail}) + "\n")
             out.flush()
 
