@@ -375,8 +375,8 @@ def read_log(path, period_s: float = PERIOD_S, resample: bool = True, mapping=No
 
     absent = [f"{source} (as {name})" for name, source in mapping.items() if source not in table.columns]
     if absent:  # a column asked for by name is there (else a positions log fell back on its joints, unsaid)
-        raise LogFormatError(f"{table.path}: {table.header_where}: --map: missing column(s): {', '.join(absent)}"
-                             + (f" (the log has: {', '.join(list(table.columns)[:20])})" if table.format != "csv" else ""))
+        have = f" (the log has: {', '.join(list(table.columns)[:20])})" if table.format != "csv" else ""
+        raise LogFormatError(f"{table.path}: {table.header_where}: --map: missing column(s): {', '.join(absent)}{have}")
     names = {name: mapping.get(name, table.defaults.get(name, name)) for name in CANONICAL_COLUMNS}
     if TIME_COLUMN not in mapping and names[TIME_COLUMN] not in table.columns:
         # t with its unit in the name (t_ns, t_ms, t_us, t_s): the time, when it is the only one.

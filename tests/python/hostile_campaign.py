@@ -881,7 +881,8 @@ def check_replay_document(document, facts) -> tuple[str, str] | None:
         from freewrist import replay
 
         speed = facts["true_speed_m_s"] / factor
-        if speed > replay.MAX_PLAUSIBLE_WRIST_SPEED_M_S or log["duration_s"] > replay.MAX_REPLAY_SAMPLES * replay.PERIOD_S:
+        longest_s = replay.MAX_REPLAY_SAMPLES * replay.PERIOD_S
+        if speed > replay.MAX_PLAUSIBLE_WRIST_SPEED_M_S or log["duration_s"] > longest_s:
             return "accepted_invalid", f"time read {factor:g}x its duration (W at {speed:.3g} m/s), accepted"
     if facts.get("angle") == "deg" and facts.get("given_angle") == "rad":
         return "accepted_invalid", "degrees (joints at -90) accepted as radians"
