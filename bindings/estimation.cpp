@@ -719,6 +719,58 @@ final state (estimator.J == result.J_history[-1]). reset=True (default) first
 resets it to its J0, so repeated runs give the same result; reset=False warm-
 starts from its current J. Pass estimator.clone() to keep the original.
 Returns a ReconstructionResult.)doc");
+
+  // ------------------------------------------------------------------ the registry
+  m.def(
+      "estimator_names",
+      [] {
+        py::list names;
+        for (const std::string& name : estimator_names()) names.append(name);
+        return names;
+      },
+      "Every estimator's name, as make_estimator, freewrist-rt --estimator, replay and the studies take it.");
+  m.def(
+      "make_estimator",
+      [](const std::string& name, const py::object& J0, const py::kwargs& parameters) {
+        EstimatorParameters p;
+        const auto number = [](const py::handle& v, const char* key) {
+          return cast_argument<double>(v, key, "a number or None");
+        };
+        const auto count = [](const py::handle& v, const char* key) {
+          if (py::isinstance<py::bool_>(v)) throw py::type_error(std::string(key) + ": expected an integer or None, got bool");
+          return cast_argument<int>(v, key, "an integer or None");
+        };
+        for (const auto& item : parameters) {
+          const std::string key = py::str(item.first);
+          const py::handle v = item.second;
+          if (v.is_none()) continue;  // None: the estimator's default
+          if (key == "r_eps") p.r_eps = number(v, "r_eps");
+          else if (key == "alpha") p.alpha = number(v, "alpha");
+          else if (key == "lam") p.lam = number(v, "lam");
+          else if (key == "alam_window") p.alam_window = count(v, "alam_window");
+          else if (key == "forgetting") p.forgetting = number(v, "forgetting");
+          else if (key == "process_noise") p.process_noise = number(v, "process_noise");
+          else if (key == "measurement_noise") p.measurement_noise = number(v, "measurement_noise");
+          else if (key == "leak") p.leak = number(v, "leak");
+          else if (key == "fulcrum_window") p.fulcrum_window = count(v, "fulcrum_window");
+          else if (key == "tissue_motion")
+            p.tissue_motion = cast_argument<TissueMotionConfig>(v, "tissue_motion", "a TissueMotionConfig or None");
+          else
+            throw py::type_error("make_estimator: unknown parameter '" + key +
+                                 "' (r_eps, alpha, lam, alam_window, forgetting, process_noise, measurement_noise, "
+                                 "leak, fulcrum_window, tissue_motion)");
+        }
+        return std::shared_ptr<JacobianEstimator>(make_estimator(name, as_matrix3(J0, "J0"), p));
+      },
+      py::arg("name"), py::arg("J0"), R"doc(
+A new estimator by name (estimator_names()), J0 in the insertion frame: the one
+registry of freewrist-rt, replay and the studies. Keyword parameters, None or
+absent: the estimator's default; one an estimator does not have is ignored:
+r_eps, alpha (broyden, leaky-broyden), lam and alam_window (alam), forgetting
+(rls), process_noise and measurement_noise (kalman), leak (leaky-broyden),
+fulcrum_window (fulcrum), tissue_motion (a TissueMotionConfig). ConfigError for
+an unknown name or an out-of-range value; TypeError for a wrong type or an
+unknown keyword.)doc");
 }
 
 }  // namespace bindings

@@ -34,6 +34,7 @@
 #include "freewrist/config/controller_config_file.hpp"
 #include "freewrist/rt/rt_runner.hpp"
 #include "freewrist/sim/scenario_file.hpp"
+#include "freewrist/estimation/estimator_registry.hpp"
 #include "freewrist/sim/session_setup.hpp"
 #include "freewrist/sim/tissue/elements.hpp"
 #include "plant.hpp"
@@ -46,6 +47,14 @@
 #endif
 
 namespace {
+
+// --estimator: the registry's names, or none (the fixed fallback_J only).
+constexpr const char* kNoEstimator = "none";
+std::vector<std::string> session_estimator_names() {
+  std::vector<std::string> names = freewrist::estimator_names();
+  names.emplace_back(kNoEstimator);
+  return names;
+}
 
 using namespace freewrist;
 
@@ -182,7 +191,7 @@ void add_options(CLI::App& app, Options& o) {
       ->type_name("FILE")->group(controller);
   app.add_option("--estimator", o.estimator,
                  "broyden (default), alam, fixed, rls, kalman, leaky-broyden, fulcrum, tissue-motion or none")
-      ->type_name("NAME")->check(CLI::IsMember(estimator_names()))->group(controller);
+      ->type_name("NAME")->check(CLI::IsMember(session_estimator_names()))->group(controller);
   app.add_option("--J0", o.J0, "initial J, insertion frame: 3 (diagonal) or 9 (row-major) numbers (default -0.15,1,-0.15)")
       ->type_name("a,b,c|9 values")->delimiter(',')->expected(3, 9)->check(kFinite)->group(controller);
   app.add_option("--log", o.log, "CSV log of the session (freewrist replay FILE reads it)")
@@ -374,7 +383,7 @@ int main(int argc, char** argv) {
     if (scenario) environment = with_hand(script, scenario->environment, scenario->nominal_wrist);
     std::unique_ptr<RtPlant> plant = make_plant(o.backend, SimBackendConfig{}, environment, cia402);
     Supervisor supervisor(plant->backend(), model, gains);
-    std::unique_ptr<JacobianEstimator> estimator = make_estimator(o.estimator, J0);
+    std::unique_ptr<JacobianEstimator> estimator = o.estimator == kNoEstimator ? nullptr : make_estimator(o.estimator, J0);
     supervisor.attach_estimator(estimator.get());
     if (scenario) supervisor.set_workspace(scenario_workspace(*scenario));
 

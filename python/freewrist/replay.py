@@ -65,7 +65,8 @@ POSITION_COLUMNS = ["W_x", "W_y", "W_z", "T_x", "T_y", "T_z"]
 JOINT_COLUMNS = ["q1", "q2", "q3", "q4", "q5", "q6"]
 TIME_COLUMN = "t"
 CANONICAL_COLUMNS = [TIME_COLUMN] + POSITION_COLUMNS + JOINT_COLUMNS + ["mode"]
-ESTIMATOR_NAMES = ["fixed", "alam", "broyden", "rls", "kalman", "leaky-broyden", "fulcrum", "tissue-motion"]
+# One name per estimator: the C++ registry's (freewrist-rt --estimator takes the same names).
+ESTIMATOR_NAMES = list(core.estimator_names())
 DEFAULT_ESTIMATORS = ["alam", "broyden"]
 # A tolerance on the sample period below which the log counts as regular.
 PERIOD_TOLERANCE = 0.05
@@ -553,37 +554,19 @@ def parse_J0(text) -> np.ndarray:
 
 
 def make_estimator(name: str, J0, **params):
-    """A freshly configured estimator by its replay name (see ESTIMATOR_NAMES).
-    params: r_eps, alpha, lam, alam_window, forgetting, process_noise,
-    measurement_noise, leak, fulcrum_window, and for tissue-motion any
-    TissueMotionConfig field by its name (None: the estimator's default)."""
-
-    def pick(*keys):
-        return {k: params[k] for k in keys if params.get(k) is not None}
-
-    common = pick("r_eps")
-    if name == "fixed":
-        return core.FixedEstimator(J0, **common)
-    if name == "alam":
-        extra = pick("lam")
-        if params.get("alam_window") is not None:
-            extra["window"] = params["alam_window"]
-        return core.AdaptiveLeverArmEstimator(J0, **common, **extra)
-    if name == "broyden":
-        return core.BroydenEstimator(J0, **common, **pick("alpha"))
-    if name == "rls":
-        return core.RlsEstimator(J0, **common, **pick("forgetting"))
-    if name == "kalman":
-        return core.KalmanEstimator(J0, **common, **pick("process_noise", "measurement_noise"))
-    if name == "leaky-broyden":
-        return core.LeakyBroydenEstimator(J0, **common, **pick("alpha", "leak"))
-    if name == "fulcrum":
-        extra = {"window": params["fulcrum_window"]} if params.get("fulcrum_window") is not None else {}
-        return core.FulcrumEstimator(J0, **common, **extra)
-    if name == "tissue-motion":
-        config = core.TissueMotionConfig(**pick(*core.TissueMotionConfig().as_dict()))
-        return core.TissueMotionEstimator(J0, config, **common)
-    raise ValueError(f"unknown estimator {name!r}: expected one of {', '.join(ESTIMATOR_NAMES)}")
+    """A freshly configured estimator by name (ESTIMATOR_NAMES): the C++ registry's
+    (freewrist.make_estimator, which freewrist-rt uses too). params: r_eps, alpha, lam,
+    alam_window, forgetting, process_noise, measurement_noise, leak, fulcrum_window, and
+    for tissue-motion any TissueMotionConfig field by its name (None: the estimator's
+    default; a parameter the estimator does not have is ignored)."""
+    if name not in ESTIMATOR_NAMES:
+        raise ValueError(f"unknown estimator {name!r}: expected one of {', '.join(ESTIMATOR_NAMES)}")
+    tissue_fields = core.TissueMotionConfig().as_dict()
+    tissue = {k: v for k, v in params.items() if k in tissue_fields and v is not None}
+    registry = {k: v for k, v in params.items() if k not in tissue_fields}
+    if tissue:
+        registry["tissue_motion"] = core.TissueMotionConfig(**tissue)
+    return core.make_estimator(name, J0, **registry)
 
 
 @dataclass

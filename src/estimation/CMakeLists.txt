@@ -10,4 +10,5 @@ target_sources(freewrist_core PRIVATE
   leaky_broyden_estimator.cpp
   fulcrum_estimator.cpp
   tissue_motion_estimator.cpp
+  estimator_registry.cpp
   reconstruction.cpp)

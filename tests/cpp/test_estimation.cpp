@@ -568,5 +568,30 @@ TEST(Reconstruction, RejectsInconsistentOrNonFiniteArrays) {
   EXPECT_THROW(reconstruct(estimator, MatrixX3dRowMajor(0, 3), MatrixX3dRowMajor(0, 3)), ConfigError);
 }
 
+// ---------------------------------------------------------------- the registry
+
+TEST(EstimatorRegistry, EveryNameBuildsItsEstimatorWithItsDefaultsOrTheGivenParameters) {
+  const Eigen::Matrix3d J0 = Eigen::Vector3d(-0.2, 1.0, -0.2).asDiagonal();
+  ASSERT_EQ(estimator_names().size(), 8u);
+  for (const std::string& name : estimator_names()) {
+    std::unique_ptr<JacobianEstimator> e = make_estimator(name, J0);
+    ASSERT_NE(e, nullptr) << name;
+    EXPECT_EQ(std::string(e->name()), name);  // one name: the registry's is the estimator's own
+    EXPECT_TRUE(e->J().isApprox(J0)) << name;
+  }
+  // Defaults from the constructors; parameters override them; others are ignored.
+  EstimatorParameters p;
+  p.alpha = 0.25;
+  p.process_noise = 1e-5;
+  auto broyden = make_estimator("broyden", J0, p);
+  EXPECT_DOUBLE_EQ(dynamic_cast<BroydenEstimator&>(*broyden).alpha(), 0.25);
+  EXPECT_DOUBLE_EQ(dynamic_cast<BroydenEstimator&>(*make_estimator("broyden", J0)).alpha(),
+                   BroydenEstimator::kDefaultAlpha);
+  EXPECT_NE(make_estimator("kalman", J0, p), nullptr);
+  p.alpha = 7.0;  // out of range: the constructor names it
+  expect_config_error([&] { make_estimator("broyden", J0, p); }, "alpha");
+  expect_config_error([&] { make_estimator("oracle", J0); }, "estimator", "expected one of fixed, alam, broyden");
+}
+
 }  // namespace
 }  // namespace freewrist

@@ -35,12 +35,6 @@ TEST(Plants, BackendSpecsAndTheirErrors) {
   }
   EXPECT_THROW(make_plant("cia402:", SimBackendConfig{}, nullptr), ConfigError);
   EXPECT_THROW(make_plant("ethercat", SimBackendConfig{}, nullptr), ConfigError);
-  EXPECT_EQ(make_estimator("none", Eigen::Matrix3d::Identity()), nullptr);
-  for (const std::string& name : estimator_names()) {
-    if (name == "none") continue;
-    EXPECT_NE(make_estimator(name, Eigen::Vector3d(-0.2, 1.0, -0.2).asDiagonal()), nullptr) << name;
-  }
-  EXPECT_THROW(make_estimator("oracle", Eigen::Matrix3d::Identity()), ConfigError);
 }
 
 // ---------------------------------------------------------------- sessions

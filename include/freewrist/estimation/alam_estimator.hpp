@@ -33,8 +33,10 @@ class AdaptiveLeverArmEstimator final : public JacobianEstimator {
 
   /// J0 must be diag(Jxx, 1, Jzz) (ConfigError otherwise); lam in (0, 1];
   /// r_eps > 0; window in [1, kMaxWindow]; axis_eps >= 0 (metres).
-  explicit AdaptiveLeverArmEstimator(const Eigen::Matrix3d& J0, double lam = 0.6, double r_eps = 1e-4,
-                                     int window = 1, double axis_eps = 1e-5, const EstimatorLimits& limits = {});
+  static constexpr double kDefaultLambda = 0.6;
+  static constexpr int kDefaultWindow = 1;
+  explicit AdaptiveLeverArmEstimator(const Eigen::Matrix3d& J0, double lam = kDefaultLambda,
+                                     double r_eps = kDefaultREps, int window = kDefaultWindow, double axis_eps = 1e-5, const EstimatorLimits& limits = {});
 
   const char* name() const noexcept override { return "alam"; }
   EstimatorStatus update(const Eigen::Vector3d& I_dW, const Eigen::Vector3d& I_dT) noexcept override;

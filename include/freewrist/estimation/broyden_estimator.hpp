@@ -18,7 +18,8 @@ namespace freewrist {
 class BroydenEstimator final : public JacobianEstimator {
  public:
   /// alpha in (0, 1], r_eps > 0; throws ConfigError naming the parameter.
-  explicit BroydenEstimator(const Eigen::Matrix3d& J0, double alpha = 0.5, double r_eps = 1e-4,
+  static constexpr double kDefaultAlpha = 0.5;
+  explicit BroydenEstimator(const Eigen::Matrix3d& J0, double alpha = kDefaultAlpha, double r_eps = kDefaultREps,
                             const EstimatorLimits& limits = {});
 
   const char* name() const noexcept override { return "broyden"; }

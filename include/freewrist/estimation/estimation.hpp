@@ -5,6 +5,7 @@
 #include "freewrist/estimation/alam_estimator.hpp"
 #include "freewrist/estimation/broyden_estimator.hpp"
 #include "freewrist/estimation/estimator.hpp"
+#include "freewrist/estimation/estimator_registry.hpp"
 #include "freewrist/estimation/fixed_estimator.hpp"
 #include "freewrist/estimation/fulcrum_estimator.hpp"
 #include "freewrist/estimation/kalman_estimator.hpp"

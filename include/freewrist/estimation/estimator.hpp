@@ -144,6 +144,9 @@ struct TissueMotionEstimate {
   double breathing_frequency_hz = std::numeric_limits<double>::quiet_NaN();
 };
 
+/// The paper's dead zone r_eps (m) on |dW|, every estimator's default.
+inline constexpr double kDefaultREps = 1e-4;
+
 class JacobianEstimator {
  public:
   virtual ~JacobianEstimator() = default;

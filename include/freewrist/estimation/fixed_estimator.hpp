@@ -14,7 +14,7 @@ namespace freewrist {
 class FixedEstimator final : public JacobianEstimator {
  public:
   /// Throws ConfigError for a non-finite, singular or ill-conditioned J0.
-  explicit FixedEstimator(const Eigen::Matrix3d& J0, double r_eps = 1e-4, const EstimatorLimits& limits = {});
+  explicit FixedEstimator(const Eigen::Matrix3d& J0, double r_eps = kDefaultREps, const EstimatorLimits& limits = {});
 
   const char* name() const noexcept override { return "fixed"; }
   EstimatorStatus update(const Eigen::Vector3d& I_dW, const Eigen::Vector3d& I_dT) noexcept override;

@@ -39,7 +39,8 @@ class FulcrumEstimator final : public JacobianEstimator {
   static constexpr double kMinProbeLengthM = 1e-3;
 
   /// window in [2, kMaxWindow]; min_spread_rad in (0, pi/4]; probe_length_m > 0.
-  explicit FulcrumEstimator(const Eigen::Matrix3d& J0, int window = 50, double r_eps = 1e-4,
+  static constexpr int kDefaultWindow = 50;
+  explicit FulcrumEstimator(const Eigen::Matrix3d& J0, int window = kDefaultWindow, double r_eps = kDefaultREps,
                             double min_spread_rad = 0.5 * 3.14159265358979323846 / 180.0,
                             double probe_length_m = 0.25, const EstimatorLimits& limits = {});
 

@@ -25,8 +25,12 @@ using Matrix9d = Eigen::Matrix<double, 9, 9>;
 class KalmanEstimator final : public JacobianEstimator {
  public:
   /// process_noise >= 0, measurement_noise > 0 (m^2), p0 > 0; ConfigError names the parameter.
-  explicit KalmanEstimator(const Eigen::Matrix3d& J0, double process_noise = 1e-6, double measurement_noise = 1e-10,
-                           double p0 = 0.1, double r_eps = 1e-4, const EstimatorLimits& limits = {});
+  static constexpr double kDefaultProcessNoise = 1e-6;
+  static constexpr double kDefaultMeasurementNoise = 1e-10;
+  static constexpr double kDefaultP0 = 0.1;
+  explicit KalmanEstimator(const Eigen::Matrix3d& J0, double process_noise = kDefaultProcessNoise,
+                           double measurement_noise = kDefaultMeasurementNoise, double p0 = kDefaultP0,
+                           double r_eps = kDefaultREps, const EstimatorLimits& limits = {});
 
   const char* name() const noexcept override { return "kalman"; }
   EstimatorStatus update(const Eigen::Vector3d& I_dW, const Eigen::Vector3d& I_dT) noexcept override;

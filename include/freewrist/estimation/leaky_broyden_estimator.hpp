@@ -22,11 +22,13 @@ namespace freewrist {
 class LeakyBroydenEstimator final : public JacobianEstimator {
  public:
   /// alpha in (0, 1], leak in [0, 1), r_eps > 0; J_prior validated like J0.
-  LeakyBroydenEstimator(const Eigen::Matrix3d& J0, const Eigen::Matrix3d& J_prior, double alpha = 0.5,
-                        double leak = 1e-3, double r_eps = 1e-4, const EstimatorLimits& limits = {});
+  static constexpr double kDefaultAlpha = 0.5;
+  static constexpr double kDefaultLeak = 1e-3;
+  LeakyBroydenEstimator(const Eigen::Matrix3d& J0, const Eigen::Matrix3d& J_prior, double alpha = kDefaultAlpha,
+                        double leak = kDefaultLeak, double r_eps = kDefaultREps, const EstimatorLimits& limits = {});
   /// J_prior = J0.
-  explicit LeakyBroydenEstimator(const Eigen::Matrix3d& J0, double alpha = 0.5, double leak = 1e-3,
-                                 double r_eps = 1e-4, const EstimatorLimits& limits = {});
+  explicit LeakyBroydenEstimator(const Eigen::Matrix3d& J0, double alpha = kDefaultAlpha, double leak = kDefaultLeak,
+                                 double r_eps = kDefaultREps, const EstimatorLimits& limits = {});
 
   const char* name() const noexcept override { return "leaky-broyden"; }
   EstimatorStatus update(const Eigen::Vector3d& I_dW, const Eigen::Vector3d& I_dT) noexcept override;

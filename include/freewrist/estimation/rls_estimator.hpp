@@ -26,7 +26,10 @@ class RlsEstimator final : public JacobianEstimator {
  public:
   /// forgetting in (0, 1]; p0 > 0 (1/m^2); max_trace >= 3 p0, or <= 0 for the
   /// default 3 p0; r_eps > 0. ConfigError names the parameter.
-  explicit RlsEstimator(const Eigen::Matrix3d& J0, double forgetting = 0.99, double p0 = 1e6, double r_eps = 1e-4,
+  static constexpr double kDefaultForgetting = 0.99;
+  static constexpr double kDefaultP0 = 1e6;
+  explicit RlsEstimator(const Eigen::Matrix3d& J0, double forgetting = kDefaultForgetting, double p0 = kDefaultP0,
+                        double r_eps = kDefaultREps,
                         double max_trace = 0.0, const EstimatorLimits& limits = {});
 
   const char* name() const noexcept override { return "rls"; }

@@ -96,7 +96,7 @@ class TissueMotionEstimator final : public JacobianEstimator {
 
   /// J0 the prior mean of J; config validated; r_eps and limits as every estimator.
   explicit TissueMotionEstimator(const Eigen::Matrix3d& J0, const TissueMotionConfig& config = {},
-                                 double r_eps = 1e-4, const EstimatorLimits& limits = {});
+                                 double r_eps = kDefaultREps, const EstimatorLimits& limits = {});
 
   const char* name() const noexcept override { return "tissue-motion"; }
   EstimatorStatus update(const Eigen::Vector3d& I_dW, const Eigen::Vector3d& I_dT) noexcept override;

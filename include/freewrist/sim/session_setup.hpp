@@ -1,6 +1,7 @@
 // What a session on the robot or the simulator is assembled from, shared by
 // the real-time runner (freewrist-rt) and Python: a scenario's targeting
-// workspace and the estimators of J by name. Configuration time only.
+// workspace (the estimators by name: estimation/estimator_registry.hpp).
+// Configuration time only.
 #pragma once
 
 #include <memory>
@@ -20,11 +21,5 @@ namespace freewrist {
 /// orifice point (the patient frame's origin) and its axis y_P, the tip's
 /// mobility centred on the nominal tip. Throws ConfigError for an invalid one.
 TargetingWorkspace scenario_workspace(const LoadedScenario& scenario);
-
-/// The estimators a session can run, by the names `freewrist replay` uses.
-std::vector<std::string> estimator_names();
-/// A new estimator by name with its default parameters and J0 (insertion
-/// frame); "none" gives nullptr. ConfigError for an unknown name.
-std::unique_ptr<JacobianEstimator> make_estimator(const std::string& name, const Eigen::Matrix3d& I_J0);
 
 }  // namespace freewrist
