@@ -10,5 +10,6 @@ name says otherwise (``I_`` for the insertion frame).
 from ._core import *  # noqa: F401,F403  (the bound C++ API is the package API)
 from ._core import ConfigError, __version__  # noqa: F401
 from . import dataframes as _dataframes  # noqa: F401  (Trajectory.to_dataframe)
+from . import reprs as _reprs  # noqa: F401  (the value types' repr)
 
 __all__ = [name for name in dir() if not name.startswith("_")]
