@@ -26,6 +26,7 @@
 #include <kdl/chainjnttojacsolver.hpp>
 
 #include "freewrist/estimation/estimation.hpp"
+#include "freewrist/angles.hpp"
 #include "freewrist/hal/scripted_backend.hpp"
 #include "freewrist/sim/session_setup.hpp"
 #include "freewrist/sim/sim_session.hpp"
@@ -103,7 +104,7 @@ void BM_TickDistribution_ControllerEstimator(benchmark::State& state, const std:
   for (auto _ : state) {
     for (Eigen::Index k = -2000; k < kTimedTicks; ++k) {  // 2 s of warm-up
       const double t = 1e-3 * static_cast<double>(k + 2001);
-      const double phase = 2.0 * 3.141592653589793 * 0.3 * t;
+      const double phase = 2.0 * kPi * 0.3 * t;
       backend.scripted_state.q_active =
           q0 + 0.05 * Eigen::Vector3d(std::sin(phase), 1.0 - std::cos(phase), 0.3 * std::sin(2 * phase));
       const std::uint64_t calls_before = calls();

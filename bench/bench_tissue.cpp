@@ -14,13 +14,13 @@
 #include <memory>
 
 #include "freewrist/kinematics/kinematics.hpp"
+#include "freewrist/angles.hpp"
 #include "freewrist/sim/scenario_file.hpp"
 #include "freewrist/sim/tissue.hpp"
 
 namespace freewrist {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 struct Frame {
   Eigen::Vector3d W0, axis0, origin;

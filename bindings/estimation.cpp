@@ -534,7 +534,7 @@ T = (0, probe_length, 0)). SKIPPED while the axes spread less than min_spread (r
                                      limits_or_default(limits));
            }),
            py::arg("J0"), py::arg("window") = 50, py::arg("r_eps") = 1e-4,
-           py::arg("min_spread") = 0.5 * 3.14159265358979323846 / 180.0, py::arg("probe_length") = 0.25,
+           py::arg("min_spread") = FulcrumEstimator::kDefaultMinSpreadRad, py::arg("probe_length") = 0.25,
            py::arg("limits") = py::none())
       .def_property_readonly("window", &FulcrumEstimator::window)
       .def_property_readonly("window_fill", &FulcrumEstimator::window_fill)

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "freewrist/hal/cia402/cia402_backend.hpp"
+#include "freewrist/angles.hpp"
 #include "freewrist/hal/cia402/socketcan_transport.hpp"
 #include "freewrist/sim/cia402_session.hpp"
 #include "freewrist/sim/hand_guide.hpp"
@@ -114,7 +115,6 @@ std::shared_ptr<WristEnvironment> with_hand(const SessionScript& script, std::sh
   const HandStroke& hand = *script.hand;
   if (!environment) environment = std::make_shared<FreeSpaceEnvironment>(NominalPose::probe_axis_in_base());
   constexpr double kPathPeriod = 0.01;
-  constexpr double kPi = 3.14159265358979323846;
   const double length = std::max(kPathPeriod, hand.end_s - hand.start_s);
   const auto rows = static_cast<Eigen::Index>(std::ceil(length / kPathPeriod)) + 1;
   PathRows path(rows, 3);

@@ -1,4 +1,5 @@
 #include "freewrist/control/laws.hpp"
+#include "freewrist/angles.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +10,6 @@
 namespace freewrist {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kLandingToleranceM = 1e-7;
 
 void require(bool ok, const char* owner, const char* field, const char* reason) {

@@ -1,4 +1,5 @@
 #include "freewrist/kinematics/kinematics.hpp"
+#include "freewrist/angles.hpp"
 
 #include <algorithm>
 #include <array>
@@ -15,7 +16,6 @@
 namespace freewrist {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 Eigen::Vector3d to_eigen(const KDL::Vector& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); }
 

@@ -1,4 +1,5 @@
 #include "freewrist/model/apollo_model.hpp"
+#include "freewrist/angles.hpp"
 
 #include <cmath>
 #include <sstream>
@@ -8,9 +9,7 @@
 namespace freewrist {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-double deg(double degrees) { return degrees * kPi / 180.0; }
+constexpr double deg(double degrees) { return degrees_to_radians(degrees); }
 
 // A slender rod of mass m and length l along the given axis of the link frame,
 // centred at com: the textbook inertia m l^2 / 12 about its two transverse axes.

@@ -1,4 +1,5 @@
 #include "freewrist/rt/rt_mcap.hpp"
+#include "freewrist/angles.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -215,7 +216,7 @@ RtMcapLog::RtMcapLog(const std::string& path, const ApolloModel& model, const Mc
       const Eigen::Vector3d a = n.unitOrthogonal(), b = n.cross(a);
       std::vector<Eigen::Vector3d> points;
       for (int k = 0; k < 48; ++k) {
-        const double phi = 2.0 * 3.14159265358979323846 * k / 48.0;
+        const double phi = 2.0 * kPi * k / 48.0;
         points.push_back(ring.O_centre_m + ring.radius_m * (std::cos(phi) * a + std::sin(phi) * b));
       }
       if (r) j.raw(",");

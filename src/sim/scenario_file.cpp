@@ -1,4 +1,5 @@
 #include "freewrist/sim/scenario_file.hpp"
+#include "freewrist/angles.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -16,7 +17,6 @@ using toml_schema::Num;
 using toml_schema::Reader;
 using toml_schema::Table;
 
-constexpr double kPi = 3.14159265358979323846;
 
 [[noreturn]] void throw_scenario_error(const std::string& file, const std::string& field, const std::string& reason) {
   throw ScenarioError(file, field, reason);

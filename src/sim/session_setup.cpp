@@ -1,4 +1,5 @@
 #include "freewrist/sim/session_setup.hpp"
+#include "freewrist/angles.hpp"
 
 #include <cmath>
 
@@ -6,7 +7,6 @@
 namespace freewrist {
 
 TargetingWorkspace scenario_workspace(const LoadedScenario& scenario) {
-  constexpr double kPi = 3.14159265358979323846;
   const ScenarioSpec::Workspace spec = scenario.spec.workspace.value_or(ScenarioSpec::Workspace{});
   TargetingWorkspace ws;
   ws.O_apex = scenario.frame.origin;

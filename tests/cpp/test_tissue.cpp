@@ -15,13 +15,13 @@
 
 #include "expect_config_error.hpp"
 #include "freewrist/model/apollo_model.hpp"
+#include "freewrist/angles.hpp"
 #include "freewrist/sim/environment.hpp"
 #include "freewrist/sim/tissue.hpp"
 
 namespace freewrist {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kL = 0.25;  // probe length
 
 // The check frame of docs/tissue.md: W at the origin, the probe along +y (the

@@ -16,6 +16,7 @@
 #include <Eigen/Core>
 
 #include "freewrist/control/controller_config.hpp"
+#include "freewrist/angles.hpp"
 #include "freewrist/control/laws.hpp"
 #include "freewrist/control/modes.hpp"
 #include "freewrist/control/named_enum.hpp"
@@ -103,7 +104,7 @@ constexpr const char* to_string(TargetFrame frame) noexcept { return name_in(kTa
 struct TargetingWorkspace {
   Eigen::Vector3d O_apex = Eigen::Vector3d::Zero();     // the insertion point
   Eigen::Vector3d O_axis = Eigen::Vector3d::UnitX();    // cone axis, into the patient (unit)
-  double half_angle_rad = 20.0 * 3.14159265358979323846 / 180.0;
+  double half_angle_rad = degrees_to_radians(20.0);
   double min_depth_m = 0.0;   // along the axis from the apex
   double max_depth_m = 0.20;
   Eigen::Vector3d O_tip_rest = Eigen::Vector3d::Zero();

@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "freewrist/estimation/estimator.hpp"
+#include "freewrist/angles.hpp"
 
 namespace freewrist {
 
@@ -40,8 +41,9 @@ class FulcrumEstimator final : public JacobianEstimator {
 
   /// window in [2, kMaxWindow]; min_spread_rad in (0, pi/4]; probe_length_m > 0.
   static constexpr int kDefaultWindow = 50;
+  static constexpr double kDefaultMinSpreadRad = degrees_to_radians(0.5);
   explicit FulcrumEstimator(const Eigen::Matrix3d& J0, int window = kDefaultWindow, double r_eps = kDefaultREps,
-                            double min_spread_rad = 0.5 * 3.14159265358979323846 / 180.0,
+                            double min_spread_rad = kDefaultMinSpreadRad,
                             double probe_length_m = 0.25, const EstimatorLimits& limits = {});
 
   const char* name() const noexcept override { return "fulcrum"; }

@@ -13,13 +13,13 @@
 
 #include "alloc/alloc_counter.hpp"
 #include "freewrist/control/supervisor.hpp"
+#include "freewrist/angles.hpp"
 #include "freewrist/sim/sim_backend.hpp"
 #include "freewrist/sim/tissue.hpp"
 
 namespace freewrist {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 const Eigen::Vector3d kY = Eigen::Vector3d::UnitY();
 
 Eigen::Matrix3d lateral(double kx, double kz) { return Eigen::Vector3d(kx, 0.0, kz).asDiagonal(); }
