@@ -340,9 +340,11 @@ def _abort_cause(rig: TargetingRig, result) -> str:
     if name == "WRIST_TRAVEL_LIMIT":
         return "WRIST_TRAVEL"
     if name == "ILL_CONDITIONED":
-        max_step = float((rig.config or rig.session.supervisor.config).targeting.max_wrist_step_m)
-        # The same outcome ends a move whose W goal left the travel bound: told apart by the last goal.
-        if not np.linalg.norm(np.asarray(result.W_goal) - np.asarray(result.W_start)) <= max_step:
+        targeting_config = (rig.config or rig.session.supervisor.config).targeting
+        # The same outcome ends a move whose W goal left its bound (the step limit and the travel bound,
+        # TipMoveController): told apart by the last goal.
+        goal_bound = min(float(targeting_config.max_wrist_step_m), float(targeting_config.max_wrist_travel_m))
+        if not np.linalg.norm(np.asarray(result.W_goal) - np.asarray(result.W_start)) <= goal_bound:
             return "WRIST_TRAVEL"
         return "ILL_CONDITIONED"
     if name == "FAULT":
