@@ -13,6 +13,7 @@ import contextlib
 import logging
 import os
 import signal
+import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
@@ -94,6 +95,7 @@ def _sigint_sets_flag():
 
 
 _DASK_POLL_S = 0.02  # how often the Dask loop looks for results and for Ctrl-C
+DASK_WORKER_SWITCH_INTERVAL_S = 0.05  # sys.setswitchinterval of a LocalCluster's workers (CPython: 0.005)
 
 
 class LocalProcessExecutor:
@@ -195,6 +197,9 @@ class DaskExecutor:
                                             host="127.0.0.1", dashboard_address=None,
                                             silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
+            # The task runs on a worker thread beside the worker's event loop: a longer switch interval lets
+            # it keep the GIL between the loop's callbacks instead of handing it over every 5 ms.
+            self.client.run(sys.setswitchinterval, DASK_WORKER_SWITCH_INTERVAL_S)
         else:
             try:
                 self.client = Client(self.scheduler, timeout="20s")
