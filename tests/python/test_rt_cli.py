@@ -65,9 +65,26 @@ def test_json_says_why_a_configuration_was_refused(rt, tmp_path):
     assert summary["exit_code"] == 2 and "uterus" in summary["error"]
 
 
+def watchdog_latched_on_a_measured_stall(summary) -> bool:
+    """A shared machine can stall the whole process (a hypervisor or cgroup pause, another job's load):
+    the shared-machine watchdog (config/vm_gains.toml) must then latch, and only for a stall the
+    summary itself measured (a period beyond the watchdog's bound, skipped deadlines, or the late ticks
+    in a row it counts)."""
+    watchdog = tomllib.loads((ROOT / "config" / "vm_gains.toml").read_text())["watchdog"]
+    stalled = (summary["period"]["max_us"] > watchdog["max_tick_interval_periods"] * 1000.0
+               or summary["skipped_deadlines"] > 0
+               or summary["supervisor_overruns"] >= watchdog["max_consecutive_overruns"])
+    return summary["fault"] == "watchdog" and stalled
+
+
 def test_a_tip_move_cut_by_the_end_is_exit_7_and_said(rt, tmp_path):
-    out = run(rt, "--duration", "1", "--tip-move", "0,2,0", "--json", str(tmp_path / "s.json"), "--quiet")
-    summary = json.loads((tmp_path / "s.json").read_text())
+    # What is tested is the accounting of a cut move, not the timing: a session the watchdog ended on a
+    # stall it measured (the machine loaded by other work) is run again, at most three times.
+    for _ in range(3):
+        out = run(rt, "--duration", "1", "--tip-move", "0,2,0", "--json", str(tmp_path / "s.json"), "--quiet")
+        summary = json.loads((tmp_path / "s.json").read_text())
+        if not (out.returncode == 3 and watchdog_latched_on_a_measured_stall(summary)):
+            break
     move = summary["tip_move"]
     assert move is not None and move["status"] == "accepted"
     if move["outcome"] == "active":
@@ -108,11 +125,7 @@ def test_beside_busy_loops(rt, tmp_path):
         # the whole process (a hypervisor or cgroup pause). Then the watchdog must
         # latch, and only for a stall the summary itself measured.
         if out.returncode != 0:
-            assert out.returncode == 3 and summary["fault"] == "watchdog", out.stdout + out.stderr
-            watchdog_periods = tomllib.loads((ROOT / "config" / "vm_gains.toml").read_text())["watchdog"][
-                "max_tick_interval_periods"]
-            stalled = summary["period"]["max_us"] > watchdog_periods * 1000.0 or summary["skipped_deadlines"] > 0
-            assert stalled, out.stdout
+            assert out.returncode == 3 and watchdog_latched_on_a_measured_stall(summary), out.stdout + out.stderr
     else:
         assert "no SCHED_FIFO" in out.stderr
     warnings = [line for line in no_rt.stderr.splitlines() if "no SCHED_FIFO" in line]
